@@ -1,0 +1,75 @@
+"""The ``cmt`` command line (DESIGN.md §9).
+
+Each sub-command lives in its own module exposing ``register(subparsers)``; the module
+adds its parser and sets ``func`` (``args -> exit code``). Modules are imported only to
+build the parser, so they keep heavy imports inside their handlers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from ..errors import CmtError
+
+#: sub-command modules, in the order ``cmt --help`` lists them
+COMMAND_MODULES: tuple[str, ...] = (
+    "hands",
+    "simulators",
+    "demo",
+    "synthesize",
+    "maps",
+    "recover",
+    "transfer",
+    "evaluate",
+    "show",
+    "data",
+    "train",
+    "bench",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cmt",
+        description="Contact map transfer for dexterous grasping, for any registered hand.",
+        epilog="Run 'cmt COMMAND --help' for a command's options and an example.",
+    )
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"{__name__}.{name}":
+                continue  # command not part of this build
+            raise
+        module.register(sub)
+    return parser
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return f"cmt {__version__}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except CmtError as exc:
+        print(f"cmt {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"cmt {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

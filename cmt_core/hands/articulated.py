@@ -1,0 +1,173 @@
+"""A hand made of rigid links with collision primitives: the shared machinery.
+
+Subclasses provide the kinematics (:meth:`ArticulatedHand.link_transforms`); this class
+samples the surface once from the primitives, then maps surface points, normals, keypoints
+and part centres through the link transforms, and evaluates the signed distance of the
+primitives. The URDF hands and MANO's built-in hand are both articulated hands.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ..parts import NUM_PARTS
+from .model import HandModel, HandState
+from .primitives import (
+    Primitive,
+    farthest_point_indices,
+    local_signed_distance,
+    primitives_to_tensors,
+    sample_primitive_surface,
+)
+
+
+@dataclass(frozen=True)
+class Keypoint:
+    """A named point fixed in a link's frame (metres)."""
+
+    name: str
+    link: str
+    xyz: tuple[float, float, float]
+    fingertip: bool = False
+
+
+class ArticulatedHand(HandModel):
+    """Base of hands built from rigid links carrying collision primitives.
+
+    Subclasses must set ``link_names`` (L) before calling :meth:`_build_geometry`, and
+    implement :meth:`link_transforms`.
+    """
+
+    link_names: list[str]
+
+    @abc.abstractmethod
+    def link_transforms(self, pose: Tensor) -> Tensor:
+        """(B, 9 + D) pose → (B, L, 4, 4) world transforms of every link in ``link_names``."""
+
+    # ------------------------------------------------------------------ set-up
+    def _build_geometry(
+        self,
+        primitives: Sequence[Primitive],
+        link_parts: dict[str, int],
+        keypoints: Sequence[Keypoint],
+        num_surface_points: int = 1024,
+        seed: int = 0,
+    ) -> None:
+        """Sample the surface and stack the geometry (call at the end of ``__init__``).
+
+        ``link_parts`` maps links to canonical part ids; links absent from it collide but
+        carry no surface points (a forearm, say). Surface points that fall inside another
+        primitive at the open pose (overlaps at joints) are discarded, then
+        ``num_surface_points`` are kept by farthest-point sampling.
+        """
+        index = {n: i for i, n in enumerate(self.link_names)}
+        for p in primitives:
+            if p.link not in index:
+                raise ValueError(f"{self.name}: primitive on unknown link {p.link!r}")
+        self.primitives = list(primitives)
+        prim = primitives_to_tensors(self.primitives, index)
+        self._prim_kinds = prim["kinds"].to(self.device)
+        self._prim_dims = prim["dims"].to(self.device, self.dtype)
+        self._prim_origins = prim["origins"].to(self.device, self.dtype)
+        self._prim_links = prim["links"].to(self.device)
+
+        open_pose = self.make_pose(batch_size=1)
+        with torch.no_grad():
+            open_links = self.link_transforms(open_pose)[0].double().cpu().numpy()  # (L, 4, 4)
+
+        rng = np.random.default_rng(seed)
+        surface_prims = [p for p in self.primitives if p.link in link_parts]
+        if not surface_prims:
+            raise ValueError(f"{self.name}: no primitive lies on a link with a canonical part")
+        total_area = sum(p.area for p in surface_prims)
+        oversample = 6 * num_surface_points
+        pts_l, nrm_l, link_l = [], [], []
+        for p in surface_prims:
+            n = max(8, int(round(oversample * p.area / total_area)))
+            pts, nrm = sample_primitive_surface(p, n, rng)
+            pts_l.append(pts)
+            nrm_l.append(nrm)
+            link_l.append(np.full(n, index[p.link]))
+        local_pts = np.concatenate(pts_l)
+        local_nrm = np.concatenate(nrm_l)
+        links = np.concatenate(link_l)
+        # world positions at the open pose, to reject points buried in other primitives
+        T = open_links[links]
+        world = np.einsum("nij,nj->ni", T[:, :3, :3], local_pts) + T[:, :3, 3]
+        sd = self._primitive_distances(
+            torch.as_tensor(world, dtype=self.dtype, device=self.device)[None],
+            torch.as_tensor(open_links, dtype=self.dtype, device=self.device)[None],
+        )[0]  # (M, n)
+        inside_other = (sd < -1e-4).any(dim=0).cpu().numpy()
+        keep = np.nonzero(~inside_other)[0]
+        if keep.size < num_surface_points:
+            keep = np.arange(local_pts.shape[0])
+        chosen = keep[farthest_point_indices(world[keep], num_surface_points, seed=seed)]
+        self._surf_local = torch.as_tensor(local_pts[chosen], dtype=self.dtype, device=self.device)
+        self._surf_normal_local = torch.as_tensor(local_nrm[chosen], dtype=self.dtype, device=self.device)
+        self._surf_links = torch.as_tensor(links[chosen], dtype=torch.long, device=self.device)
+        parts_of_link = np.full(len(self.link_names), -1)
+        for link, part in link_parts.items():
+            parts_of_link[index[link]] = part
+        self.surface_parts = torch.as_tensor(parts_of_link[links[chosen]], dtype=torch.long, device=self.device)
+
+        # part averaging matrix (J, P)
+        onehot = torch.nn.functional.one_hot(self.surface_parts, NUM_PARTS).to(self.dtype).T
+        self._part_average = onehot / onehot.sum(-1, keepdim=True).clamp_min(1)
+
+        for k in keypoints:
+            if k.link not in index:
+                raise ValueError(f"{self.name}: keypoint {k.name!r} on unknown link {k.link!r}")
+        self.keypoint_names = [k.name for k in keypoints]
+        self._kp_local = torch.tensor([k.xyz for k in keypoints], dtype=self.dtype, device=self.device).reshape(-1, 3)
+        self._kp_links = torch.tensor([index[k.link] for k in keypoints], dtype=torch.long, device=self.device)
+        self.keypoint_parts = torch.tensor(
+            [int(parts_of_link[index[k.link]]) for k in keypoints], dtype=torch.long, device=self.device
+        )
+        tips = [i for i, k in enumerate(keypoints) if k.fingertip]
+        self.fingertip_names = [keypoints[i].name for i in tips]
+        self._tip_index = torch.tensor(tips, dtype=torch.long, device=self.device)
+        self.fingertip_parts = torch.tensor(
+            [int(parts_of_link[index[keypoints[i].link]]) for i in tips], dtype=torch.long, device=self.device
+        )
+
+    # ------------------------------------------------------------------ forward
+    def forward(self, pose: Tensor) -> HandState:
+        if pose.ndim != 2 or pose.shape[1] != self.pose_dim:
+            raise ValueError(f"{self.name}: pose must have shape (B, {self.pose_dim}), got {tuple(pose.shape)}")
+        T = self.link_transforms(pose)  # (B, L, 4, 4)
+        Ts = T[:, self._surf_links]  # (B, P, 4, 4)
+        R, t = Ts[..., :3, :3], Ts[..., :3, 3]
+        pts = (R @ self._surf_local[None, :, :, None])[..., 0] + t
+        nrm = (R @ self._surf_normal_local[None, :, :, None])[..., 0]
+        Tk = T[:, self._kp_links]
+        kps = (Tk[..., :3, :3] @ self._kp_local[None, :, :, None])[..., 0] + Tk[..., :3, 3]
+        centres = torch.einsum("jp,bpc->bjc", self._part_average, pts)
+        return HandState(
+            pose=pose,
+            root_transform=self.root_transform(pose),
+            surface_points=pts,
+            surface_normals=nrm,
+            keypoints=kps,
+            fingertips=kps[:, self._tip_index],
+            part_centres=centres,
+            link_transforms=T,
+        )
+
+    def _primitive_distances(self, points: Tensor, links: Tensor) -> Tensor:
+        """points (B, N, 3), link transforms (B, L, 4, 4) → (B, M, N) per-primitive distance."""
+        Tm = links[:, self._prim_links] @ self._prim_origins  # (B, M, 4, 4)
+        R, t = Tm[..., :3, :3], Tm[..., :3, 3]
+        local = (points[:, None, :, :] - t[:, :, None, :]) @ R  # (B, M, N, 3) = Rᵀ(p − t)
+        return local_signed_distance(self._prim_kinds, self._prim_dims, local)
+
+    def signed_distance(self, state: HandState, points: Tensor) -> Tensor:
+        if points.ndim == 2:
+            points = points[None].expand(state.batch_size, -1, -1)
+        return self._primitive_distances(points, state.link_transforms).min(dim=1).values

@@ -1,0 +1,256 @@
+"""Hand description files: the small TOML file that turns a URDF into a cmt hand.
+
+Format (all lengths in metres, angles in radians; paths relative to the file)::
+
+    name = "myhand"
+    urdf = "myhand.urdf"
+    surface_points = 1024            # P, optional
+
+    [links]                          # link -> canonical part (name or id, see cmt_core.parts)
+    palm = "palm"
+    index_link1 = "index_proximal"   # links not listed collide but carry no surface points
+
+    [open_pose]                      # optional; unlisted joints take 0 clamped into limits
+    thumb_yaw = 0.3
+
+    [palm]                           # root frame, open pose
+    centre = [0.0, -0.02, 0.08]
+    normal = [0.0, -1.0, 0.0]        # out of the palm, towards a held object
+    finger = [0.0, 0.0, 1.0]         # wrist → fingertips
+
+    [[keypoints]]
+    name = "index_tip"
+    link = "index_link2"
+    xyz = [0.0, 0.0, 0.03]
+    fingertip = true
+
+    [mimic]                          # optional, in addition to the URDF's <mimic> tags
+    joint_b = { source = "joint_a", multiplier = 1.0, offset = 0.0 }
+
+Every problem raises :class:`~cmt_core.errors.DescriptionError` naming the file and the fix.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DescriptionError
+from ..parts import part_id
+from .articulated import Keypoint
+from .model import PalmFrame
+from .primitives import Primitive
+
+
+@dataclass(frozen=True)
+class MimicRule:
+    """``value(joint) = multiplier * value(source) + offset``."""
+
+    joint: str
+    source: str
+    multiplier: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    lower: float
+    upper: float
+    origin: tuple[tuple[float, ...], ...] = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class UrdfFacts:
+    """What cmt reads from a URDF itself (the kinematics go through pytorch-kinematics)."""
+
+    root_link: str
+    links: tuple[str, ...]
+    joints: tuple[UrdfJoint, ...]
+    primitives: tuple[Primitive, ...]
+    mimic: tuple[MimicRule, ...]
+
+
+@dataclass(frozen=True)
+class HandDescription:
+    """A parsed, validated description file."""
+
+    path: Path
+    name: str
+    urdf: Path
+    link_parts: dict[str, int]
+    keypoints: tuple[Keypoint, ...]
+    palm: PalmFrame
+    open_pose: dict[str, float] = field(default_factory=dict)
+    mimic: tuple[MimicRule, ...] = ()
+    surface_points: int = 1024
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "HandDescription":
+        path = Path(path)
+        if not path.is_file():
+            raise DescriptionError(f"hand description {path} does not exist")
+        try:
+            raw = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise DescriptionError(f"{path}: not valid TOML ({exc})") from exc
+        return cls.from_dict(raw, path)
+
+    @classmethod
+    def from_dict(cls, raw: dict, path: Path) -> "HandDescription":
+        def need(key):
+            if key not in raw:
+                raise DescriptionError(f"{path}: missing required key {key!r}")
+            return raw[key]
+
+        name = str(need("name"))
+        urdf = (path.parent / str(need("urdf"))).resolve()
+        if not urdf.is_file():
+            raise DescriptionError(f"{path}: URDF {urdf} does not exist; fix the 'urdf' path (relative to the description file)")
+        link_parts = {}
+        for link, part in dict(need("links")).items():
+            try:
+                link_parts[link] = part_id(part)
+            except ValueError as exc:
+                raise DescriptionError(f"{path}: [links] {link} = {part!r}: {exc}") from exc
+        keypoints = []
+        for i, kp in enumerate(raw.get("keypoints", [])):
+            try:
+                keypoints.append(Keypoint(str(kp["name"]), str(kp["link"]), tuple(float(v) for v in kp["xyz"]), bool(kp.get("fingertip", False))))
+            except (KeyError, TypeError, ValueError) as exc:
+                raise DescriptionError(f"{path}: keypoint #{i} needs name, link and xyz ({exc})") from exc
+        if not keypoints:
+            raise DescriptionError(f"{path}: at least one [[keypoints]] entry is required")
+        palm_raw = raw.get("palm")
+        if palm_raw is None:
+            raise DescriptionError(f"{path}: a [palm] table with centre, normal and finger is required")
+        try:
+            normal = np.asarray(palm_raw["normal"], float)
+            finger = np.asarray(palm_raw["finger"], float)
+            centre = np.asarray(palm_raw["centre"], float)
+        except KeyError as exc:
+            raise DescriptionError(f"{path}: [palm] lacks {exc}") from exc
+        normal = normal / np.linalg.norm(normal)
+        finger = finger - normal * (finger @ normal)
+        if np.linalg.norm(finger) < 1e-6:
+            raise DescriptionError(f"{path}: [palm] finger must not be parallel to normal")
+        finger = finger / np.linalg.norm(finger)
+        palm = PalmFrame(tuple(centre.tolist()), tuple(normal.tolist()), tuple(finger.tolist()))
+        mimic = tuple(
+            MimicRule(j, str(r["source"]), float(r.get("multiplier", 1.0)), float(r.get("offset", 0.0)))
+            for j, r in dict(raw.get("mimic", {})).items()
+        )
+        desc = cls(
+            path=path,
+            name=name,
+            urdf=urdf,
+            link_parts=link_parts,
+            keypoints=tuple(keypoints),
+            palm=palm,
+            open_pose={k: float(v) for k, v in dict(raw.get("open_pose", {})).items()},
+            mimic=mimic,
+            surface_points=int(raw.get("surface_points", 1024)),
+        )
+        desc.validate_against(parse_urdf(urdf))
+        return desc
+
+    def validate_against(self, facts: UrdfFacts) -> None:
+        links = set(facts.links)
+        joints = {j.name for j in facts.joints}
+        for link in self.link_parts:
+            if link not in links:
+                raise DescriptionError(
+                    f"{self.path}: [links] names unknown link {link!r}; the URDF {self.urdf.name} has links {sorted(links)}"
+                )
+        for kp in self.keypoints:
+            if kp.link not in links:
+                raise DescriptionError(f"{self.path}: keypoint {kp.name!r} is on unknown link {kp.link!r}")
+        for j in self.open_pose:
+            if j not in joints:
+                raise DescriptionError(f"{self.path}: [open_pose] names unknown joint {j!r}")
+        for rule in self.mimic:
+            if rule.joint not in joints or rule.source not in joints:
+                raise DescriptionError(f"{self.path}: [mimic] {rule.joint} <- {rule.source}: unknown joint")
+
+
+# ---------------------------------------------------------------------- URDF facts
+def _origin(elem) -> np.ndarray:
+    out = np.eye(4)
+    if elem is None:
+        return out
+    xyz = [float(v) for v in elem.get("xyz", "0 0 0").split()]
+    rpy = [float(v) for v in elem.get("rpy", "0 0 0").split()]
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    out[:3, :3] = np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+    out[:3, 3] = xyz
+    return out
+
+
+def parse_urdf(path: str | Path) -> UrdfFacts:
+    """Links, joints, collision primitives and mimic tags of a URDF (no mesh loading).
+
+    Collision ``<mesh>`` elements are ignored here: cmt's own hands use primitives
+    (box, cylinder, sphere, and SAPIEN's ``<capsule radius length>``).
+    """
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise DescriptionError(f"cannot parse URDF {path}: {exc}") from exc
+    links = tuple(l.get("name") for l in root.findall("link"))
+    joints, mimic = [], []
+    children = set()
+    for j in root.findall("joint"):
+        lim = j.find("limit")
+        lower = float(lim.get("lower", 0)) if lim is not None else 0.0
+        upper = float(lim.get("upper", 0)) if lim is not None else 0.0
+        parent, child = j.find("parent").get("link"), j.find("child").get("link")
+        children.add(child)
+        ax = j.find("axis")
+        axis = tuple(float(v) for v in ax.get("xyz").split()) if ax is not None else (1.0, 0.0, 0.0)
+        norm = math.sqrt(sum(a * a for a in axis)) or 1.0
+        origin = tuple(tuple(row) for row in _origin(j.find("origin")).tolist())
+        joints.append(
+            UrdfJoint(j.get("name"), j.get("type"), parent, child, lower, upper, origin, tuple(a / norm for a in axis))
+        )
+        m = j.find("mimic")
+        if m is not None:
+            mimic.append(MimicRule(j.get("name"), m.get("joint"), float(m.get("multiplier", 1)), float(m.get("offset", 0))))
+    roots = [l for l in links if l not in children]
+    if len(roots) != 1:
+        raise DescriptionError(f"URDF {path}: expected one root link, found {roots}")
+    prims = []
+    for l in root.findall("link"):
+        for c in l.findall("collision"):
+            geom = c.find("geometry")
+            if geom is None or len(geom) == 0:
+                continue
+            g = geom[0]
+            o = _origin(c.find("origin"))
+            origin = tuple(tuple(row) for row in o.tolist())
+            if g.tag == "box":
+                dims = tuple(float(v) for v in g.get("size").split())
+                prims.append(Primitive(l.get("name"), "box", dims, origin))
+            elif g.tag == "sphere":
+                prims.append(Primitive(l.get("name"), "sphere", (float(g.get("radius")), 0.0, 0.0), origin))
+            elif g.tag in ("cylinder", "capsule"):
+                prims.append(
+                    Primitive(l.get("name"), g.tag, (float(g.get("radius")), float(g.get("length")), 0.0), origin)
+                )
+    return UrdfFacts(roots[0], links, tuple(joints), tuple(prims), tuple(mimic))

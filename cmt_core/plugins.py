@@ -1,0 +1,188 @@
+"""The plugin registry: one function builds it, nothing is global.
+
+>>> from cmt_core import build_registry
+>>> registry = build_registry()
+>>> registry.hand_names()            # doctest: +SKIP
+['inspire', 'mano', 'shadowhand']
+>>> hand = registry.load_hand("shadowhand")   # doctest: +SKIP
+
+Entry points of the group ``cmt`` are loaded unless ``CMT_DISABLE_PLUGIN_AUTOLOAD`` is set
+(to anything but ``""``/``0``); the built-in hands and simulators are ordinary entry points
+of the ``cmt`` distribution, so with autoload disabled nothing is registered unless
+``builtins=True`` is passed (which registers the built-in plugin modules directly).
+Set ``CMT_TRACE_PLUGINS=1`` to print each plugin as it loads.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from dataclasses import replace
+from importlib import metadata
+from typing import Iterable
+
+import pluggy
+
+from . import hookspecs
+from .errors import PluginError, UnknownHandError, UnknownSimulatorError
+from .specs import HandSpec, SimulatorSpec
+
+ENTRY_POINT_GROUP = "cmt"
+DISABLE_AUTOLOAD_ENV = "CMT_DISABLE_PLUGIN_AUTOLOAD"
+TRACE_ENV = "CMT_TRACE_PLUGINS"
+
+hookimpl = pluggy.HookimplMarker("cmt")
+
+#: the modules behind the built-in entry points (used when autoload is disabled)
+BUILTIN_PLUGINS: tuple[str, ...] = (
+    "cmt_plugins.hands.shadowhand",
+    "cmt_plugins.hands.inspire",
+    "cmt_plugins.hands.mano",
+)
+
+
+def _env_flag(name: str) -> bool:
+    return os.environ.get(name, "").strip().lower() not in ("", "0", "false", "no")
+
+
+class Registry:
+    """Hands and simulators registered by plugins, with where each came from."""
+
+    def __init__(self, manager: pluggy.PluginManager):
+        self.manager = manager
+        self._hands: dict[str, HandSpec] = {}
+        self._simulators: dict[str, SimulatorSpec] = {}
+        self._collect()
+
+    # ------------------------------------------------------------------ collection
+    def _origin(self, plugin) -> tuple[str, str]:
+        name = self.manager.get_name(plugin) or getattr(plugin, "__name__", repr(plugin))
+        dist = ""
+        for p, d in self.manager.list_plugin_distinfo():
+            if p is plugin:
+                dist = f"{d.project_name} {d.version}"
+        return name, dist
+
+    def _collect(self) -> None:
+        for impl in self.manager.hook.cmt_register_hands.get_hookimpls():
+            name, dist = self._origin(impl.plugin)
+
+            def register(spec, _n=name, _d=dist):
+                if not isinstance(spec, HandSpec):
+                    raise PluginError(f"plugin {_n!r} registered {spec!r}, expected a HandSpec")
+                if spec.name in self._hands:
+                    other = self._hands[spec.name]
+                    raise PluginError(
+                        f"hand {spec.name!r} is registered twice: by {other.plugin!r} and by {_n!r}; "
+                        "uninstall one of the plugins or rename the hand"
+                    )
+                self._hands[spec.name] = replace(spec, plugin=_n, distribution=_d)
+
+            impl.function(register=register)
+        for impl in self.manager.hook.cmt_register_simulators.get_hookimpls():
+            name, dist = self._origin(impl.plugin)
+
+            def register(spec, _n=name, _d=dist):
+                if not isinstance(spec, SimulatorSpec):
+                    raise PluginError(f"plugin {_n!r} registered {spec!r}, expected a SimulatorSpec")
+                if spec.name in self._simulators:
+                    other = self._simulators[spec.name]
+                    raise PluginError(
+                        f"simulator {spec.name!r} is registered twice: by {other.plugin!r} and by {_n!r}"
+                    )
+                self._simulators[spec.name] = replace(spec, plugin=_n, distribution=_d)
+
+            impl.function(register=register)
+
+    # ------------------------------------------------------------------ hands
+    def hand_names(self) -> list[str]:
+        return sorted(self._hands)
+
+    def hand_spec(self, name: str) -> HandSpec:
+        try:
+            return self._hands[name]
+        except KeyError:
+            raise UnknownHandError(name, list(self._hands)) from None
+
+    def load_hand(self, name: str, device: str = "cpu", **options):
+        return self.hand_spec(name).load(device=device, **options)
+
+    # ------------------------------------------------------------------ simulators
+    def simulator_names(self) -> list[str]:
+        return sorted(self._simulators)
+
+    def simulator_spec(self, name: str) -> SimulatorSpec:
+        try:
+            return self._simulators[name]
+        except KeyError:
+            raise UnknownSimulatorError(name, list(self._simulators)) from None
+
+    def default_simulator(self) -> SimulatorSpec:
+        """The available simulator of highest priority."""
+        ranked = sorted(self._simulators.values(), key=lambda s: (-s.priority, s.name))
+        for spec in ranked:
+            if spec.available()[0]:
+                return spec
+        raise UnknownSimulatorError("<default>", list(self._simulators))
+
+    def load_simulator(self, name: str | None = None, **options):
+        spec = self.default_simulator() if name is None else self.simulator_spec(name)
+        return spec.load(**options)
+
+
+def _load_entry_points(pm: pluggy.PluginManager) -> None:
+    """Load the ``cmt`` entry points; a plugin that fails to import is an error naming it."""
+    try:
+        pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+    except Exception as exc:  # import errors inside a third-party plugin
+        broken = []
+        for dist in metadata.distributions():
+            for ep in dist.entry_points:
+                if ep.group == ENTRY_POINT_GROUP and not pm.get_plugin(ep.name):
+                    broken.append(f"{ep.name} = {ep.value} (from {dist.metadata['name']})")
+        raise PluginError(
+            f"a cmt plugin failed to load: {exc!r}; entry points not loaded: {broken}. "
+            f"Fix or uninstall that plugin, or set {DISABLE_AUTOLOAD_ENV}=1 to skip entry points."
+        ) from exc
+
+
+def build_registry(
+    *,
+    autoload: bool | None = None,
+    builtins: bool | None = None,
+    plugins: Iterable[object] = (),
+) -> Registry:
+    """Build a fresh registry: hook specs, entry points, then ``check_pending``.
+
+    autoload: load the ``cmt`` entry points (default: unless ``CMT_DISABLE_PLUGIN_AUTOLOAD``).
+    builtins: register the built-in plugin modules directly (default: only when autoload is
+        off; with autoload they arrive through the ``cmt`` distribution's entry points).
+    plugins: extra plugin objects or modules to register (tests, embedding applications).
+    """
+    if autoload is None:
+        autoload = not _env_flag(DISABLE_AUTOLOAD_ENV)
+    if builtins is None:
+        builtins = not autoload
+    pm = pluggy.PluginManager("cmt")
+    pm.add_hookspecs(hookspecs)
+    trace = _env_flag(TRACE_ENV)
+    if autoload:
+        _load_entry_points(pm)
+    if builtins:
+        for modname in BUILTIN_PLUGINS:
+            if pm.has_plugin(modname):
+                continue
+            module = importlib.import_module(modname)
+            if not pm.is_registered(module):
+                pm.register(module, name=modname)
+    for p in plugins:
+        pm.register(p)
+    if trace:
+        for name, plugin in pm.list_name_plugin():
+            print(f"cmt: plugin {name} from {getattr(plugin, '__file__', plugin)}", file=sys.stderr)
+    try:
+        pm.check_pending()
+    except pluggy.PluginValidationError as exc:
+        raise PluginError(f"a cmt plugin implements an unknown hook: {exc}") from exc
+    return Registry(pm)

@@ -1,0 +1,44 @@
+"""Configuration of grasp recovery (DESIGN.md §6; paper Sec. 3.3 and A.2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class EnergyWeights:
+    """Weights of the recovery energy, the paper's defaults (A.3).
+
+    E = λ_cont·E_cont + λ_dir·E_dir + λ_h·(λ_pen·E_pen + λ_q·E_q + λ_dis·E_dis)
+
+    The terms are normalised so these weights balance (see :mod:`cmt_core.recovery.energy`):
+    E_cont sums squared contact errors over object points, E_dir sums contact-weighted
+    cosine distances, E_pen sums penetration depths in centimetres over hand points, E_q
+    sums squared limit violations, E_dis sums keypoint-to-target distances in centimetres.
+    """
+
+    contact: float = 0.1
+    direction: float = 0.01
+    hand: float = 1.0
+    penetration: float = 3.0
+    joint_limits: float = 1.0
+    distance: float = 1.0
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """Grasp recovery settings; the defaults are the ones the benchmarks use."""
+
+    steps: int = 200  #: optimisation steps (paper: 200)
+    restarts: int = 8  #: initial poses optimised per requested grasp; the best by energy is kept
+    lr_translation: float = 2e-3  #: Adam step for the root translation (m)
+    lr_rotation: float = 1e-2  #: Adam step for the 6D rotation
+    lr_joints: float = 2e-2  #: Adam step for joint values (rad)
+    contact_points: int = 768  #: object points used per step (all contact points, then a fixed random rest)
+    contact_threshold: float = 0.5  #: predicted contact above this marks a point "in contact"
+    init_standoff: float = 0.02  #: initial palm offset from the Kabsch/contact fit along the palm normal (m)
+    init_rotation_noise: float = 0.35  #: std of the random rotation of restarts about the fit (rad)
+    init_translation_noise: float = 0.01  #: std of restart translations (m)
+    weights: EnergyWeights = EnergyWeights()
+    seed: int = 0
+    progress: bool = False  #: show a progress bar over optimisation steps

@@ -1,0 +1,113 @@
+"""A simple constructive grasp, for tests and as a starting point, for any hand.
+
+Place the open palm facing the object along an approach direction, slide it in until the
+hand is about to touch, then close the joints until the fingertips touch the surface
+without sinking into it. Only :class:`HandModel` is used, so it works for every hand.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ..hands.model import HandModel
+from .init import _palm, frame_from_axes
+
+
+def place_palm(
+    hand: HandModel,
+    object_sdf,
+    centre: Tensor,
+    approach: Tensor,
+    roll_axis: Tensor,
+    clearance: float = 0.005,
+    max_distance: float = 0.4,
+    step: float = 0.002,
+) -> Tensor:
+    """Open-hand poses (B, 9 + D), palm normal = −approach, slid in along ``approach``.
+
+    centre: (B, 3) object point the palm aims at; approach: (B, 3) unit vectors from the
+    object towards the hand; roll_axis: (B, 3) where the fingers should point (made
+    orthogonal to the approach). The hand stops ``clearance`` before its first contact.
+    """
+    c, n, f = _palm(hand)
+    world = frame_from_axes(-approach, roll_axis)
+    local = frame_from_axes(n[None], f[None])[0]
+    rot = world @ local.T
+    b = centre.shape[0]
+    distances = torch.arange(max_distance, 0.0, -step, dtype=hand.dtype, device=hand.device)
+    chosen = torch.full((b,), float(distances[-1]), dtype=hand.dtype, device=hand.device)
+    found = torch.zeros(b, dtype=torch.bool, device=hand.device)
+    with torch.no_grad():
+        for d in distances:
+            palm_pos = centre + approach * d
+            pose = hand.make_pose(palm_pos - rot @ c, rot)
+            state = hand.forward(pose)
+            near = object_sdf(state.surface_points).min(-1).values < clearance
+            newly = near & ~found
+            chosen = torch.where(newly, d + step, chosen)
+            found = found | near
+            if bool(found.all()):
+                break
+    palm_pos = centre + approach * chosen[:, None]
+    return hand.make_pose(palm_pos - rot @ c, rot)
+
+
+def close_fingers(
+    hand: HandModel,
+    pose: Tensor,
+    object_sdf,
+    steps: int = 80,
+    lr: float = 0.05,
+    penetration_weight: float = 20.0,
+    target_gap: float = 0.001,
+) -> Tensor:
+    """Move the joints (root fixed) until fingertips touch the surface, without penetration.
+
+    Minimises Σ_tips |sdf(tip) − target_gap| + w·Σ_points ReLU(−sdf(point)) over the joints.
+    """
+    root = pose[:, :9].detach()
+    joints = pose[:, 9:].detach().clone().requires_grad_(True)
+    opt = torch.optim.Adam([joints], lr=lr)
+    for _ in range(steps):
+        opt.zero_grad(set_to_none=True)
+        state = hand.forward(torch.cat([root, joints], dim=-1))
+        tip_sd = object_sdf(state.fingertips)
+        pen = torch.relu(-object_sdf(state.surface_points))
+        loss = (tip_sd - target_gap).abs().sum() + penetration_weight * pen.sum()
+        loss.backward()
+        opt.step()
+        with torch.no_grad():
+            joints.copy_(hand.clamp_joints(joints))
+    return torch.cat([root, joints.detach()], dim=-1)
+
+
+def constructive_grasp(
+    hand: HandModel,
+    object_sdf,
+    object_points: Tensor,
+    approach: Tensor,
+    finger_axis: Tensor | None = None,
+    steps: int = 80,
+) -> Tensor:
+    """Grasps (B, 9 + D) of the object from each approach direction (B, 3).
+
+    object_points: (N, 3) object surface samples (their centroid is aimed at).
+    finger_axis: (B, 3) desired finger direction; default: orthogonal to the approach and
+    as close to the object's longest principal axis as possible.
+    """
+    approach = torch.nn.functional.normalize(approach.to(hand.device, hand.dtype), dim=-1)
+    b = approach.shape[0]
+    pts = object_points.to(hand.device, hand.dtype)
+    centre = pts.mean(0, keepdim=True).expand(b, 3)
+    if finger_axis is None:
+        rel = pts - pts.mean(0)
+        _, vecs = torch.linalg.eigh(rel.T @ rel)
+        long_axis = vecs[:, -1][None].expand(b, 3)
+        # fingers wrap around the long axis: point them across it
+        finger_axis = torch.cross(approach, long_axis, dim=-1)
+        degenerate = finger_axis.norm(dim=-1, keepdim=True) < 1e-3
+        fallback = torch.cross(approach, vecs[:, 0][None].expand(b, 3), dim=-1)
+        finger_axis = torch.where(degenerate, fallback, finger_axis)
+    pose = place_palm(hand, object_sdf, centre, approach, finger_axis.to(hand.device, hand.dtype))
+    return close_fingers(hand, pose, object_sdf, steps=steps)

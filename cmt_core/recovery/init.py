@@ -1,0 +1,120 @@
+"""Initial poses for recovery: fits of the hand's own part centres, and palm approaches.
+
+All functions return (B, 9 + D) poses in the object frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+from ..hands.model import HandModel
+from ..rotations import axis_angle_to_matrix, kabsch
+
+
+def _open_part_centres(hand: HandModel) -> Tensor:
+    """(J, 3) part centres of the open hand in its root frame."""
+    with torch.no_grad():
+        return hand.forward(hand.make_pose(batch_size=1)).part_centres[0]
+
+
+def _palm(hand: HandModel):
+    kw = dict(dtype=hand.dtype, device=hand.device)
+    return (
+        torch.tensor(hand.palm.centre, **kw),
+        torch.tensor(hand.palm.normal, **kw),
+        torch.tensor(hand.palm.finger, **kw),
+    )
+
+
+def kabsch_init(hand: HandModel, centres: Tensor, valid: Tensor, standoff: float = 0.02) -> tuple[Tensor, Tensor]:
+    """Fit the open hand's part centres to estimated centres Ĵ.
+
+    centres: (B, J, 3); valid: (B, J) bool. Returns poses (B, 9 + D) and ok (B,) — False
+    where fewer than 3 parts are valid (the pose is then meaningless). The fitted hand is
+    moved back by ``standoff`` along its palm normal: the open fingers reach farther than
+    the closed ones the maps describe.
+    """
+    own = _open_part_centres(hand)[None].expand(centres.shape[0], -1, -1)
+    present = hand.part_mask[None] & valid
+    ok = present.sum(-1) >= 3
+    w = present.to(hand.dtype) + 1e-6 * (~present).to(hand.dtype)
+    rot, trans = kabsch(own, centres, w)
+    _, normal, _ = _palm(hand)
+    trans = trans - standoff * (rot @ normal)
+    return hand.make_pose(trans, rot), ok
+
+
+def frame_from_axes(normal: Tensor, finger: Tensor) -> Tensor:
+    """(B, 3) palm normal and finger direction (world) → (B, 3, 3) with columns (f, n × f... )."""
+    n = torch.nn.functional.normalize(normal, dim=-1)
+    f = finger - (finger * n).sum(-1, keepdim=True) * n
+    f = torch.nn.functional.normalize(f, dim=-1)
+    s = torch.cross(n, f, dim=-1)
+    return torch.stack([f, n, s], dim=-1)
+
+
+def approach_init(
+    hand: HandModel,
+    points: Tensor,
+    normals: Tensor,
+    contact: Tensor,
+    rolls: Tensor,
+    standoff: float = 0.02,
+    threshold: float = 0.5,
+) -> Tensor:
+    """Palm facing the contact region from outside, rolled about the approach axis.
+
+    points, normals: (B, N, 3); contact: (B, N); rolls: (B,) radians. The palm centre is put
+    at the contact centroid plus ``standoff`` + the distance the open fingers need, along
+    the mean contact normal; the palm normal points back at the object.
+    """
+    w = contact * (contact > threshold * contact.amax(-1, keepdim=True)).to(contact.dtype)
+    w = w / w.sum(-1, keepdim=True).clamp_min(1e-9)
+    centroid = (w[..., None] * points).sum(1)
+    mean_n = torch.nn.functional.normalize((w[..., None] * normals).sum(1), dim=-1)
+    # principal in-surface axis of the contact region, for the finger direction
+    rel = points - centroid[:, None]
+    cov = (w[..., None, None] * rel[..., :, None] * rel[..., None, :]).sum(1)
+    cov = cov - (cov @ mean_n[..., None]) @ mean_n[:, None, :]
+    _, vecs = torch.linalg.eigh(cov)
+    axis = vecs[..., -1]
+    axis = torch.nn.functional.normalize(axis - (axis * mean_n).sum(-1, keepdim=True) * mean_n, dim=-1)
+    # roll the finger axis about the approach axis
+    finger = axis_angle_to_matrix(mean_n * rolls[:, None]) @ axis[..., None]
+    world = frame_from_axes(-mean_n, finger[..., 0])  # columns: finger, palm normal, side
+    c, n, f = _palm(hand)
+    local = frame_from_axes(n[None], f[None])[0]
+    rot = world @ local.T
+    reach = _finger_reach(hand)
+    palm_pos = centroid + mean_n * (standoff + reach)
+    trans = palm_pos - (rot @ c)
+    return hand.make_pose(trans, rot)
+
+
+def _finger_reach(hand: HandModel) -> float:
+    """How far the open fingertips stand out in front of the palm (m, ≥ 0)."""
+    with torch.no_grad():
+        tips = hand.forward(hand.make_pose(batch_size=1)).fingertips[0]
+    c, n, _ = _palm(hand)
+    return float(((tips - c) @ n).clamp_min(0).mean())
+
+
+def perturb(pose: Tensor, hand: HandModel, rot_std: float, trans_std: float, generator: torch.Generator) -> Tensor:
+    """Random rotation about the palm centre and translation noise, (B, 9 + D) → same."""
+    b = pose.shape[0]
+    t, r, q = hand.split_pose(pose)
+    aa = torch.randn(b, 3, generator=generator, dtype=pose.dtype).to(pose.device) * rot_std
+    dr = axis_angle_to_matrix(aa)
+    c, _, _ = _palm(hand)
+    centre = (r @ c) + t
+    r2 = dr @ r
+    t2 = centre - (r2 @ c) + torch.randn(b, 3, generator=generator, dtype=pose.dtype).to(pose.device) * trans_std
+    return hand.make_pose(t2, r2, q)
+
+
+def roll_angles(restarts: int, dtype=torch.float32) -> Tensor:
+    """Evenly spread roll angles for ``restarts`` approach starts."""
+    return torch.arange(restarts, dtype=dtype) * (2 * math.pi / max(restarts, 1))

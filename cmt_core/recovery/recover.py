@@ -1,0 +1,149 @@
+"""GraspRecovery: poses of any hand from contact / part / direction maps (DESIGN.md §6).
+
+>>> recovery = GraspRecovery(hand, RecoveryConfig())            # doctest: +SKIP
+>>> result = recovery.recover(targets, object_sdf)               # doctest: +SKIP
+>>> result.poses.shape                                           # doctest: +SKIP
+torch.Size([B, 9 + D])
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from ..hands.model import HandModel
+from .config import RecoveryConfig
+from .energy import RecoveryEnergy
+from .init import approach_init, kabsch_init, perturb, roll_angles
+from .targets import RecoveryTargets, describe_missing, remap_parts
+
+
+@dataclass
+class RecoveryResult:
+    """Best pose per requested grasp, with its energy terms."""
+
+    poses: Tensor  #: (B, 9 + D)
+    energy: Tensor  #: (B,) total energy of the chosen restart
+    terms: dict[str, Tensor]  #: each term (B,)
+    all_energy: Tensor  #: (B, R) final energy of every restart
+    history: Tensor  #: (steps,) mean total energy per step (for plots and checks)
+
+
+def _select_points(contact: Tensor, count: int, generator: torch.Generator) -> Tensor:
+    """(B, N) contact → (B, S) indices: the contact points first, then a random rest."""
+    b, n = contact.shape
+    s = min(count, n)
+    noise = torch.rand(b, n, generator=generator, dtype=contact.dtype).to(contact.device)
+    score = torch.where(contact > 0.05, 2 + contact, noise)
+    return score.topk(s, dim=-1).indices
+
+
+class GraspRecovery:
+    """Batched optimisation of the recovery energy with restarts, for one hand."""
+
+    def __init__(self, hand: HandModel, config: RecoveryConfig = RecoveryConfig()):
+        self.hand = hand
+        self.config = config
+
+    def prepare_targets(self, targets: RecoveryTargets) -> RecoveryTargets:
+        """Re-express the part map in this hand's parts; warn about parts it lacks."""
+        if targets.part is None:
+            return targets
+        missing = describe_missing(self.hand.part_mask, targets.part[targets.contact > self.config.contact_threshold])
+        if missing:
+            warnings.warn(
+                f"{self.hand.name} lacks parts the maps use ({', '.join(missing)}); "
+                "their points go to the nearest part of the same finger, or to contact only",
+                stacklevel=3,
+            )
+        part = remap_parts(targets.part, self.hand.part_mask)
+        valid = targets.part_valid
+        centres = targets.part_centres
+        return RecoveryTargets(
+            targets.points, targets.normals, targets.contact, part, targets.direction, targets.reliable, centres, valid
+        )
+
+    def initial_poses(self, targets: RecoveryTargets, init_poses: Tensor | None, generator: torch.Generator) -> Tensor:
+        """(B·R, 9 + D): restart r of grasp b at row b·R + r."""
+        cfg, hand = self.config, self.hand
+        b, r = targets.batch_size, cfg.restarts
+        rolls = roll_angles(r, hand.dtype).to(hand.device).repeat(b)
+        rep = targets.repeat(r)
+        poses = approach_init(hand, rep.points, rep.normals, rep.contact, rolls, cfg.init_standoff, cfg.contact_threshold)
+        slot = torch.arange(b * r, device=hand.device) % r
+        if targets.part_centres is not None and targets.part_valid is not None:
+            kab, ok = kabsch_init(hand, rep.part_centres, rep.part_valid, cfg.init_standoff)
+            use = ok & (slot % 2 == 0)  # half the restarts start from the part-centre fit
+            poses = torch.where(use[:, None], kab, poses)
+        if init_poses is not None:
+            init = init_poses.to(hand.device, hand.dtype).repeat_interleave(r, dim=0)
+            poses = torch.where((slot % 4 == 1)[:, None], init, poses)
+        noisy = perturb(poses, hand, cfg.init_rotation_noise, cfg.init_translation_noise, generator)
+        keep_exact = (slot == 0)[:, None]
+        return torch.where(keep_exact, poses, noisy)
+
+    def recover(
+        self,
+        targets: RecoveryTargets,
+        object_sdf,
+        *,
+        init_poses: Tensor | None = None,
+    ) -> RecoveryResult:
+        """Optimise ``config.restarts`` starts per target row and keep the best of each.
+
+        object_sdf: callable (B, M, 3) → (B, M) signed distance (negative inside).
+        init_poses: optional (B, 9 + D) starting poses (e.g. the template's pose), used for
+        a quarter of the restarts.
+        """
+        cfg, hand = self.config, self.hand
+        g = torch.Generator().manual_seed(cfg.seed)
+        targets = self.prepare_targets(targets)
+        b, r = targets.batch_size, cfg.restarts
+        start = self.initial_poses(targets, init_poses, g).detach()
+        rep = targets.repeat(r)
+        index = _select_points(rep.contact, cfg.contact_points, g)
+        energy = RecoveryEnergy(hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold)
+
+        trans = start[:, 0:3].clone().requires_grad_(True)
+        rot = start[:, 3:9].clone().requires_grad_(True)
+        joints = start[:, 9:].clone().requires_grad_(True)
+        opt = torch.optim.Adam(
+            [
+                {"params": [trans], "lr": cfg.lr_translation},
+                {"params": [rot], "lr": cfg.lr_rotation},
+                {"params": [joints], "lr": cfg.lr_joints},
+            ]
+        )
+        history = torch.zeros(cfg.steps)
+        steps = range(cfg.steps)
+        if cfg.progress:
+            from tqdm.auto import tqdm
+
+            steps = tqdm(steps, desc=f"recover {hand.name}", unit="step")
+        for step in steps:
+            opt.zero_grad(set_to_none=True)
+            terms, _ = energy(torch.cat([trans, rot, joints], dim=-1))
+            terms.total.sum().backward()
+            opt.step()
+            with torch.no_grad():
+                joints.copy_(hand.clamp_joints(joints))
+            history[step] = terms.total.detach().mean().cpu()
+        with torch.no_grad():
+            final = torch.cat([trans, rot, joints], dim=-1)
+            terms, _ = energy(final)
+            total = terms.total.reshape(b, r)
+            best = total.argmin(-1)
+            rows = torch.arange(b, device=best.device) * r + best
+            chosen = final[rows]
+            # re-orthonormalise the rotation part so files hold a clean rotation
+            chosen = hand.make_pose(*hand.split_pose(chosen))
+        return RecoveryResult(
+            poses=chosen.detach(),
+            energy=total.gather(1, best[:, None])[:, 0],
+            terms={k: v.reshape(b, r).gather(1, best[:, None])[:, 0] for k, v in terms.as_dict().items()},
+            all_energy=total,
+            history=history,
+        )

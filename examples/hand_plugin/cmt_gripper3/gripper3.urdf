@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<robot name="gripper3">
+<link name="palm"><inertial><mass value="0.3"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 0.0100"/><geometry><cylinder radius="0.035" length="0.02"/></geometry></collision><visual><origin xyz="0 0 0.0100"/><geometry><cylinder radius="0.035" length="0.02"/></geometry></visual></link>
+<link name="f0_proximal"><inertial><mass value="0.03"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 0.0225"/><geometry><cylinder radius="0.009" length="0.045"/></geometry></collision><visual><origin xyz="0 0 0.0225"/><geometry><cylinder radius="0.009" length="0.045"/></geometry></visual></link>
+<link name="f0_distal"><inertial><mass value="0.03"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 0.0175"/><geometry><cylinder radius="0.008" length="0.035"/></geometry></collision><visual><origin xyz="0 0 0.0175"/><geometry><cylinder radius="0.008" length="0.035"/></geometry></visual></link>
+<link name="f0_tip"/>
+<joint name="f0_base" type="revolute"><parent link="palm"/><child link="f0_proximal"/><origin xyz="0.02800 0.00000 0.02" rpy="0 0 1.570796"/><axis xyz="-1 0 0"/><limit lower="-0.3" upper="1.4" effort="5" velocity="2"/></joint>
+<joint name="f0_distal" type="revolute"><parent link="f0_proximal"/><child link="f0_distal"/><origin xyz="0 0 0.045"/><axis xyz="-1 0 0"/><limit lower="-0.24" upper="1.12" effort="5" velocity="2"/><mimic joint="f0_base" multiplier="0.8" offset="0"/></joint>
+<joint name="f0_tip_joint" type="fixed"><parent link="f0_distal"/><child link="f0_tip"/><origin xyz="0 0 0.035"/></joint>
+<link name="f1_proximal"><inertial><mass value="0.03"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 0.0225"/><geometry><cylinder radius="0.009" length="0.045"/></geometry></collision><visual><origin xyz="0 0 0.0225"/><geometry><cylinder radius="0.009" length="0.045"/></geometry></visual></link>
+<link name="f1_distal"><inertial><mass value="0.03"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 0.0175"/><geometry><cylinder radius="0.008" length="0.035"/></geometry></collision><visual><origin xyz="0 0 0.0175"/><geometry><cylinder radius="0.008" length="0.035"/></geometry></visual></link>
+<link name="f1_tip"/>
+<joint name="f1_base" type="revolute"><parent link="palm"/><child link="f1_proximal"/><origin xyz="-0.01400 0.02425 0.02" rpy="0 0 3.665191"/><axis xyz="-1 0 0"/><limit lower="-0.3" upper="1.4" effort="5" velocity="2"/></joint>
+<joint name="f1_distal" type="revolute"><parent link="f1_proximal"/><child link="f1_distal"/><origin xyz="0 0 0.045"/><axis xyz="-1 0 0"/><limit lower="-0.24" upper="1.12" effort="5" velocity="2"/><mimic joint="f1_base" multiplier="0.8" offset="0"/></joint>
+<joint name="f1_tip_joint" type="fixed"><parent link="f1_distal"/><child link="f1_tip"/><origin xyz="0 0 0.035"/></joint>
+<link name="f2_proximal"><inertial><mass value="0.03"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 0.0225"/><geometry><cylinder radius="0.009" length="0.045"/></geometry></collision><visual><origin xyz="0 0 0.0225"/><geometry><cylinder radius="0.009" length="0.045"/></geometry></visual></link>
+<link name="f2_distal"><inertial><mass value="0.03"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial><collision><origin xyz="0 0 0.0175"/><geometry><cylinder radius="0.008" length="0.035"/></geometry></collision><visual><origin xyz="0 0 0.0175"/><geometry><cylinder radius="0.008" length="0.035"/></geometry></visual></link>
+<link name="f2_tip"/>
+<joint name="f2_base" type="revolute"><parent link="palm"/><child link="f2_proximal"/><origin xyz="-0.01400 -0.02425 0.02" rpy="0 0 5.759587"/><axis xyz="-1 0 0"/><limit lower="-0.3" upper="1.4" effort="5" velocity="2"/></joint>
+<joint name="f2_distal" type="revolute"><parent link="f2_proximal"/><child link="f2_distal"/><origin xyz="0 0 0.045"/><axis xyz="-1 0 0"/><limit lower="-0.24" upper="1.12" effort="5" velocity="2"/><mimic joint="f2_base" multiplier="0.8" offset="0"/></joint>
+<joint name="f2_tip_joint" type="fixed"><parent link="f2_distal"/><child link="f2_tip"/><origin xyz="0 0 0.035"/></joint>
+</robot>

@@ -1,0 +1,153 @@
+"""The plugin system: entry points, duplicates, autoload switch, unknown names."""
+
+from __future__ import annotations
+
+import sys
+import types
+from importlib import metadata
+
+import pytest
+
+import cmt_core
+from cmt_core import HandSpec, SimulatorSpec, build_registry, hookimpl
+from cmt_core.errors import PluginError, UnknownHandError, UnknownSimulatorError
+from cmt_core.plugins import DISABLE_AUTOLOAD_ENV
+
+
+def _hand_plugin(name: str, *hand_names: str):
+    mod = types.ModuleType(name)
+
+    @hookimpl
+    def cmt_register_hands(register):
+        for n in hand_names:
+            register(HandSpec(name=n, loader=lambda device="cpu", **kw: None, summary=f"fake {n}"))
+
+    mod.cmt_register_hands = cmt_register_hands
+    return mod
+
+
+class _FakeDist:
+    """Just enough of importlib.metadata.Distribution for pluggy's entry-point loader."""
+
+    def __init__(self, name, entry_points):
+        self.metadata = {"name": name}
+        self.entry_points = entry_points
+        self.version = "9.9"
+        self._normalized_name = name
+
+    @property
+    def name(self):
+        return self.metadata["name"]
+
+
+def test_registry_is_fresh_each_time():
+    a = build_registry(autoload=False, builtins=False, plugins=[_hand_plugin("p1", "alpha")])
+    b = build_registry(autoload=False, builtins=False)
+    assert a.hand_names() == ["alpha"]
+    assert b.hand_names() == []
+
+
+def test_duplicate_hand_names_raise():
+    with pytest.raises(PluginError, match="registered twice"):
+        build_registry(autoload=False, builtins=False, plugins=[_hand_plugin("p1", "alpha"), _hand_plugin("p2", "alpha")])
+
+
+def test_unknown_hand_lists_registered_ones():
+    reg = build_registry(autoload=False, builtins=False, plugins=[_hand_plugin("p1", "alpha", "beta")])
+    with pytest.raises(UnknownHandError) as err:
+        reg.hand_spec("gamma")
+    assert "alpha, beta" in str(err.value)
+    with pytest.raises(UnknownSimulatorError):
+        reg.simulator_spec("nope")
+
+
+def test_misspelt_hook_is_an_error():
+    mod = types.ModuleType("bad")
+
+    @hookimpl
+    def cmt_register_handz(register):  # typo
+        pass
+
+    mod.cmt_register_handz = cmt_register_handz
+    with pytest.raises(PluginError, match="unknown hook"):
+        build_registry(autoload=False, builtins=False, plugins=[mod])
+
+
+def test_wrong_spec_type_is_an_error():
+    mod = types.ModuleType("wrong")
+
+    @hookimpl
+    def cmt_register_hands(register):
+        register({"name": "x"})
+
+    mod.cmt_register_hands = cmt_register_hands
+    with pytest.raises(PluginError, match="expected a HandSpec"):
+        build_registry(autoload=False, builtins=False, plugins=[mod])
+
+
+def test_invalid_names_are_rejected():
+    with pytest.raises(ValueError):
+        HandSpec(name="Bad Name", loader=lambda **kw: None)
+    with pytest.raises(ValueError):
+        SimulatorSpec(name="", loader=lambda **kw: None)
+
+
+def test_entry_points_are_loaded_with_distribution(monkeypatch):
+    plugin = _hand_plugin("fake_ep_plugin", "epsilon")
+    monkeypatch.setitem(sys.modules, "fake_ep_plugin", plugin)
+    ep = metadata.EntryPoint(name="fakehand", value="fake_ep_plugin", group="cmt")
+    dist = _FakeDist("fake-dist", [ep])
+    monkeypatch.setattr(metadata, "distributions", lambda **kw: iter([dist]))
+    reg = build_registry(autoload=True, builtins=False)
+    spec = reg.hand_spec("epsilon")
+    assert spec.plugin == "fakehand"
+    assert spec.distribution == "fake-dist 9.9"
+
+
+def test_broken_entry_point_names_the_plugin(monkeypatch):
+    ep = metadata.EntryPoint(name="broken", value="no_such_module_for_cmt", group="cmt")
+    monkeypatch.setattr(metadata, "distributions", lambda **kw: iter([_FakeDist("broken-dist", [ep])]))
+    with pytest.raises(PluginError, match="broken"):
+        build_registry(autoload=True, builtins=False)
+
+
+def test_disable_autoload_env(monkeypatch):
+    plugin = _hand_plugin("fake_ep_plugin2", "zeta")
+    monkeypatch.setitem(sys.modules, "fake_ep_plugin2", plugin)
+    ep = metadata.EntryPoint(name="zeta", value="fake_ep_plugin2", group="cmt")
+    monkeypatch.setattr(metadata, "distributions", lambda **kw: iter([_FakeDist("z", [ep])]))
+    monkeypatch.setenv(DISABLE_AUTOLOAD_ENV, "1")
+    reg = build_registry()
+    assert "zeta" not in reg.hand_names()
+    # the built-in hands still register, by the same hooks, when autoload is off
+    assert {"shadowhand", "inspire", "mano"} <= set(reg.hand_names())
+
+
+def test_builtins_arrive_through_entry_points():
+    reg = build_registry(autoload=True)
+    for name in ("shadowhand", "inspire", "mano"):
+        assert reg.hand_spec(name).distribution.startswith("cmt ")
+
+
+def test_every_hook_is_documented():
+    from cmt_core import hookspecs
+
+    hooks = [n for n in dir(hookspecs) if n.startswith("cmt_")]
+    assert hooks, "no hooks found"
+    readme = (cmt_core.__file__ and __import__("pathlib").Path(cmt_core.__file__).resolve().parents[1] / "README.md").read_text()
+    for name in hooks:
+        assert getattr(hookspecs, name).__doc__, f"{name} has no docstring"
+        assert name in readme, f"{name} is not documented in the README"
+
+
+def test_registration_is_cheap():
+    """Registering the built-in hands imports no URDF parser and builds no hand."""
+    import subprocess
+
+    code = (
+        "import sys; from cmt_core import build_registry; r = build_registry(); "
+        "assert {'shadowhand','inspire','mano'} <= set(r.hand_names()); "
+        "print('pytorch_kinematics' in sys.modules, 'sapien' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "False"]
