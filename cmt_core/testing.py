@@ -81,6 +81,8 @@ class HandContractTests:
 
     def test_keypoints_and_fingertips(self, hand):
         assert len(hand.keypoint_names) >= 1
+        assert hand.keypoint_parts.shape == (len(hand.keypoint_names),)
+        assert int(hand.keypoint_parts.max()) < NUM_PARTS
         assert len(hand.fingertip_names) >= 2, "a grasping hand has at least two fingertips"
         assert set(hand.fingertip_names) <= set(hand.keypoint_names)
 
@@ -144,8 +146,12 @@ class HandContractTests:
         moved = (g.abs().sum(0) > 0)
         assert moved.all(), f"pose entries with zero gradient: {torch.nonzero(~moved).flatten().tolist()}"
 
+    def load_again(self, hand) -> HandModel:
+        """A second, independent load of the same hand (override to pass load options)."""
+        return build_registry().load_hand(hand.name)
+
     def test_deterministic_load(self, hand):
-        again = build_registry().load_hand(hand.name)
+        again = self.load_again(hand)
         assert torch.equal(again.surface_parts.cpu(), hand.surface_parts.cpu())
         pose = random_pose(hand, 2, seed=5)
         assert torch.allclose(again.forward(pose).surface_points, hand.forward(pose).surface_points)

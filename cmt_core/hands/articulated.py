@@ -104,14 +104,23 @@ class ArticulatedHand(HandModel):
             torch.as_tensor(world, dtype=self.dtype, device=self.device)[None],
             torch.as_tensor(open_links, dtype=self.dtype, device=self.device)[None],
         )[0]  # (M, n)
-        inside_other = (sd < -1e-4).any(dim=0).cpu().numpy()
+        # a point on a face two touching primitives share is inside the hand too: nudged
+        # 0.5 mm out along its normal it would still be inside the neighbour
+        world_n = np.einsum("nij,nj->ni", T[:, :3, :3], local_nrm)
+        sd_out = self._primitive_distances(
+            torch.as_tensor(world + 5e-4 * world_n, dtype=self.dtype, device=self.device)[None],
+            torch.as_tensor(open_links, dtype=self.dtype, device=self.device)[None],
+        )[0]
+        inside_other = ((sd < -1e-4) | (sd_out < 0)).any(dim=0).cpu().numpy()
         keep = np.nonzero(~inside_other)[0]
         if keep.size < num_surface_points:
             keep = np.arange(local_pts.shape[0])
         chosen = keep[farthest_point_indices(world[keep], num_surface_points, seed=seed)]
+        chosen = chosen[np.argsort(links[chosen], kind="stable")]  # surface points grouped by link
         self._surf_local = torch.as_tensor(local_pts[chosen], dtype=self.dtype, device=self.device)
         self._surf_normal_local = torch.as_tensor(local_nrm[chosen], dtype=self.dtype, device=self.device)
         self._surf_links = torch.as_tensor(links[chosen], dtype=torch.long, device=self.device)
+        self._pack_surface_by_link()
         parts_of_link = np.full(len(self.link_names), -1)
         for link, part in link_parts.items():
             parts_of_link[index[link]] = part
@@ -137,17 +146,45 @@ class ArticulatedHand(HandModel):
             [int(parts_of_link[index[keypoints[i].link]]) for i in tips], dtype=torch.long, device=self.device
         )
 
+    def _pack_surface_by_link(self) -> None:
+        """Pad the surface points into (links with points, max per link, 3) blocks.
+
+        Transforming a block per link is one small matrix product per link instead of one
+        per point, which is what makes :meth:`forward` fast on CPUs.
+        """
+        links = self._surf_links.cpu().tolist()
+        width = 64  # points per block; a link with more points spans several blocks
+        blocks, flat = [], []
+        start = 0
+        while start < len(links):
+            stop = start
+            while stop < len(links) and links[stop] == links[start] and stop - start < width:
+                stop += 1
+            flat.extend(range(len(blocks) * width, len(blocks) * width + stop - start))
+            blocks.append((links[start], start, stop))
+            start = stop
+        pad_pts = torch.zeros(len(blocks), width, 3, dtype=self.dtype)
+        pad_nrm = torch.zeros(len(blocks), width, 3, dtype=self.dtype)
+        for i, (_, a, z) in enumerate(blocks):
+            pad_pts[i, : z - a] = self._surf_local[a:z].cpu()
+            pad_nrm[i, : z - a] = self._surf_normal_local[a:z].cpu()
+        self._block_links = torch.tensor([blk[0] for blk in blocks], dtype=torch.long, device=self.device)
+        self._block_points = pad_pts.to(self.device)
+        self._block_normals = pad_nrm.to(self.device)
+        self._block_flat = torch.tensor(flat, dtype=torch.long, device=self.device)
+
     # ------------------------------------------------------------------ forward
     def forward(self, pose: Tensor) -> HandState:
         if pose.ndim != 2 or pose.shape[1] != self.pose_dim:
             raise ValueError(f"{self.name}: pose must have shape (B, {self.pose_dim}), got {tuple(pose.shape)}")
         T = self.link_transforms(pose)  # (B, L, 4, 4)
-        Ts = T[:, self._surf_links]  # (B, P, 4, 4)
-        R, t = Ts[..., :3, :3], Ts[..., :3, 3]
-        pts = (R @ self._surf_local[None, :, :, None])[..., 0] + t
-        nrm = (R @ self._surf_normal_local[None, :, :, None])[..., 0]
+        b = T.shape[0]
+        Tb = T[:, self._block_links]  # (B, L', 4, 4)
+        Rt = Tb[..., :3, :3].transpose(-1, -2)
+        pts = (self._block_points @ Rt + Tb[..., None, :3, 3]).reshape(b, -1, 3)[:, self._block_flat]
+        nrm = (self._block_normals @ Rt).reshape(b, -1, 3)[:, self._block_flat]
         Tk = T[:, self._kp_links]
-        kps = (Tk[..., :3, :3] @ self._kp_local[None, :, :, None])[..., 0] + Tk[..., :3, 3]
+        kps = (Tk[..., :3, :3] * self._kp_local[None, :, None, :]).sum(-1) + Tk[..., :3, 3]
         centres = torch.einsum("jp,bpc->bjc", self._part_average, pts)
         return HandState(
             pose=pose,

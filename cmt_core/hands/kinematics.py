@@ -1,9 +1,10 @@
 """Batched forward kinematics of a URDF tree, evaluated level by level.
 
-pytorch-kinematics parses the URDF and is the reference; this evaluator walks the same
-tree breadth-first so that all links at one depth are computed in one batched matrix
-product (a ShadowHand has 7 levels), which is several times faster on a CPU for the small
-batches of grasp optimisation. ``tests/test_kinematics.py`` checks that both agree.
+An independent, plain-torch evaluation of the tree that pytorch-kinematics also evaluates:
+it walks the tree breadth-first so that all links at one depth are computed in one batched
+matrix product (a ShadowHand has 7 levels). It checks pytorch-kinematics (and the
+reference URDFs) in ``tests/test_kinematics.py`` and is an alternative backend of
+:class:`~cmt_core.hands.urdf_hand.URDFHand` (``fk="levels"``).
 """
 
 from __future__ import annotations
@@ -47,9 +48,10 @@ class LevelKinematics:
                 device=device,
             )
             cols = torch.tensor([col.get(j.name, -1) for j in joints], device=device)
+            # buffer order is `order` (root first, then level by level), so a parent always
+            # sits in the part of the buffer computed before this level
             parents = torch.tensor([self._slot[j.parent] for j in joints], device=device)
-            slots = torch.tensor([self._slot[l] for l in links], device=device)
-            self.levels.append((parents, slots, origin, axis, kind, cols))
+            self.levels.append((parents, origin, axis, kind, cols))
         self._out = torch.tensor([self._slot[l] for l in self.link_names], device=device)
         self._num = len(order)
 
@@ -60,20 +62,14 @@ class LevelKinematics:
 
     def __call__(self, q: Tensor) -> Tensor:
         b = q.shape[0]
-        eye = torch.eye(4, dtype=q.dtype, device=q.device)
-        frames: list[Tensor | None] = [None] * self._num
-        frames[0] = eye.expand(b, 4, 4)
+        buffer = torch.eye(4, dtype=q.dtype, device=q.device).expand(b, 1, 4, 4)
         qpad = torch.cat([q, torch.zeros(b, 1, dtype=q.dtype, device=q.device)], dim=-1)
-        for parents, slots, origin, axis, kind, cols in self.levels:
-            n = slots.numel()
+        for parents, origin, axis, kind, cols in self.levels:
             theta = qpad[:, cols]  # (B, n); fixed joints read the zero pad column
             motion = _joint_motion(axis, kind, theta)  # (B, n, 4, 4)
-            parent_T = torch.stack([frames[int(p)] for p in parents], dim=1)  # (B, n, 4, 4)
-            T = parent_T @ (origin @ motion)
-            for i in range(n):
-                frames[int(slots[i])] = T[:, i]
-        stacked = torch.stack([frames[int(s)] for s in self._out], dim=1)
-        return stacked
+            T = buffer[:, parents] @ (origin @ motion)
+            buffer = torch.cat([buffer, T], dim=1)
+        return buffer[:, self._out]
 
 
 def _joint_motion(axis: Tensor, kind: Tensor, theta: Tensor) -> Tensor:

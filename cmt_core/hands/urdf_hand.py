@@ -31,9 +31,10 @@ class URDFHand(ArticulatedHand):
     device, dtype: where the tensors live (CPU by default).
     extra_mimic: further mimic rules, e.g. the optional J1/J2 coupling of a ShadowHand.
     name: override the description's name (variants of one hand).
-    fk: ``"levels"`` (default; :class:`~cmt_core.hands.kinematics.LevelKinematics`, the
-        same tree evaluated breadth-first, faster on CPUs) or ``"pytorch-kinematics"``
-        (the chain pytorch-kinematics builds). Both agree to float precision.
+    fk: ``"pytorch-kinematics"`` (default: the chain pytorch-kinematics builds) or
+        ``"levels"`` (:class:`~cmt_core.hands.kinematics.LevelKinematics`, the same tree
+        evaluated breadth-first in plain torch). Both agree to float precision;
+        ``benchmarks/bench_hands.py`` times them.
     """
 
     backend = "urdf"
@@ -47,7 +48,7 @@ class URDFHand(ArticulatedHand):
         extra_mimic: tuple[MimicRule, ...] = (),
         name: str | None = None,
         surface_points: int | None = None,
-        fk: Literal["levels", "pytorch-kinematics"] = "levels",
+        fk: Literal["levels", "pytorch-kinematics"] = "pytorch-kinematics",
     ):
         import pytorch_kinematics as pk
 
@@ -97,7 +98,9 @@ class URDFHand(ArticulatedHand):
         open_vals = torch.zeros(D, dtype=dtype)
         for n, v in desc.open_pose.items():
             if n not in self.joint_names:
-                raise DescriptionError(f"{desc.path}: [open_pose] sets {n!r}, which is a mimic joint or unknown")
+                if n in rules:
+                    continue  # a mimic joint follows its source (e.g. a coupled variant)
+                raise DescriptionError(f"{desc.path}: [open_pose] sets {n!r}, which is not a joint of {desc.urdf.name}")
             open_vals[self.joint_names.index(n)] = v
         self.open_joints = self.clamp_joints(open_vals.to(self.device))
         self.palm = desc.palm

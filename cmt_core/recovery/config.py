@@ -34,7 +34,11 @@ class RecoveryConfig:
     lr_translation: float = 2e-3  #: Adam step for the root translation (m)
     lr_rotation: float = 1e-2  #: Adam step for the 6D rotation
     lr_joints: float = 2e-2  #: Adam step for joint values (rad)
-    contact_points: int = 768  #: object points used per step (all contact points, then a fixed random rest)
+    #: the step sizes decay (cosine) to this share by the last step; 1 = constant, which
+    #: recovered exact maps as well or better in a sweep (benchmarks/bench_recovery.py)
+    lr_final_fraction: float = 1.0
+    contact_points: int = 512  #: object points used per step (all contact points, then a fixed random rest)
+    nearest_refresh: int = 10  #: steps between exhaustive nearest-hand-point searches
     contact_threshold: float = 0.5  #: predicted contact above this marks a point "in contact"
     init_standoff: float = 0.02  #: initial palm offset from the Kabsch/contact fit along the palm normal (m)
     init_rotation_noise: float = 0.35  #: std of the random rotation of restarts about the fit (rad)

@@ -14,43 +14,72 @@ from ..hands.model import HandModel
 from .init import _palm, frame_from_axes
 
 
+def flat_joints(hand: HandModel, steps: int = 60, lr: float = 0.05) -> Tensor:
+    """(D,) joints that put every fingertip in the palm plane: a flat hand for sliding in.
+
+    Found once per hand by a few gradient steps from the open pose (cached on the hand).
+    """
+    cached = getattr(hand, "_flat_joints", None)
+    if cached is not None:
+        return cached
+    c, n, _ = _palm(hand)
+    joints = hand.open_joints[None].clone().requires_grad_(True)
+    root = hand.make_pose(batch_size=1)[:, :9]
+    opt = torch.optim.Adam([joints], lr=lr)
+    for _ in range(steps):
+        opt.zero_grad(set_to_none=True)
+        tips = hand.forward(torch.cat([root, joints], dim=-1)).fingertips[0]
+        height = (tips - c) @ n  # how far each tip stands out in front of the palm
+        height.pow(2).sum().backward()
+        opt.step()
+        with torch.no_grad():
+            joints.copy_(hand.clamp_joints(joints))
+    flat = joints.detach()[0]
+    hand._flat_joints = flat
+    return flat
+
+
 def place_palm(
     hand: HandModel,
     object_sdf,
     centre: Tensor,
     approach: Tensor,
     roll_axis: Tensor,
-    clearance: float = 0.005,
+    clearance: float = 0.01,
     max_distance: float = 0.4,
     step: float = 0.002,
 ) -> Tensor:
-    """Open-hand poses (B, 9 + D), palm normal = −approach, slid in along ``approach``.
+    """Flat-hand poses (B, 9 + D), palm normal = −approach, slid in along ``approach``.
 
     centre: (B, 3) object point the palm aims at; approach: (B, 3) unit vectors from the
     object towards the hand; roll_axis: (B, 3) where the fingers should point (made
-    orthogonal to the approach). The hand stops ``clearance`` before its first contact.
+    orthogonal to the approach). The hand stops when its palm comes within ``clearance``
+    of the object, or just before any other point of it would sink into the object.
     """
     c, n, f = _palm(hand)
     world = frame_from_axes(-approach, roll_axis)
     local = frame_from_axes(n[None], f[None])[0]
     rot = world @ local.T
     b = centre.shape[0]
+    palm_points = hand.surface_parts == 0
+    flat = flat_joints(hand)[None].expand(b, -1)
     distances = torch.arange(max_distance, 0.0, -step, dtype=hand.dtype, device=hand.device)
     chosen = torch.full((b,), float(distances[-1]), dtype=hand.dtype, device=hand.device)
     found = torch.zeros(b, dtype=torch.bool, device=hand.device)
     with torch.no_grad():
         for d in distances:
             palm_pos = centre + approach * d
-            pose = hand.make_pose(palm_pos - rot @ c, rot)
+            pose = hand.make_pose(palm_pos - rot @ c, rot, flat)
             state = hand.forward(pose)
-            near = object_sdf(state.surface_points).min(-1).values < clearance
-            newly = near & ~found
+            sd = object_sdf(state.surface_points)
+            stop = (sd[:, palm_points].min(-1).values < clearance) | (sd.min(-1).values < 0)
+            newly = stop & ~found
             chosen = torch.where(newly, d + step, chosen)
-            found = found | near
+            found = found | stop
             if bool(found.all()):
                 break
     palm_pos = centre + approach * chosen[:, None]
-    return hand.make_pose(palm_pos - rot @ c, rot)
+    return hand.make_pose(palm_pos - rot @ c, rot, flat)
 
 
 def close_fingers(

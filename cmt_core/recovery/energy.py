@@ -8,9 +8,9 @@ E = λ_cont·E_cont + λ_dir·E_dir + λ_h·(λ_pen·E_pen + λ_q·E_q + λ_dis�
   current centre of part p̂_i, and w_i = ĉ_i on reliable points (0 elsewhere).
 - E_pen = Σ_h ReLU(−ς(h)) over hand surface points, ς the object's signed distance, in cm.
 - E_q = ‖ReLU(θ − θ_upper) + ReLU(θ_lower − θ)‖².
-- E_dis = Σ_k dist(h_k, target_k) in cm, for the keypoints on parts the maps put in
-  contact: target_k is the nearest reliable object point labelled with the keypoint's
-  part (the nearest contact point when there is no part map).
+- E_dis = Σ_k ReLU(ς(h_k) − 1 cm) in cm: the distance to the object surface of the keypoints
+  (on the hand's surface) whose part the maps put in contact at reliable points (every
+  surface keypoint when there is no part map).
 """
 
 from __future__ import annotations
@@ -21,11 +21,15 @@ import torch
 from torch import Tensor
 
 from ..hands.model import HandModel, HandState
-from ..maps.contact import contact_map
+from ..maps.contact import aligned_distance, contact_from_distance, nearest_hand_point
 from .config import EnergyWeights
 from .targets import RecoveryTargets
 
 CM = 100.0  #: metres → centimetres inside the energy
+#: E_dis pulls a keypoint only while it is farther than this from the surface (m): a finger
+#: touching with its side keeps its tip keypoint a radius away, and the contact term, not
+#: E_dis, decides the last centimetre
+KEYPOINT_MARGIN = 0.01
 
 
 @dataclass
@@ -41,6 +45,23 @@ class EnergyTerms:
 
     def as_dict(self) -> dict[str, Tensor]:
         return {k: getattr(self, k) for k in ("total", "contact", "direction", "penetration", "joint_limits", "distance")}
+
+
+def surface_keypoint_parts(hand: HandModel) -> Tensor:
+    """(K,) part of each keypoint that lies on the hand's surface, −1 for the others.
+
+    Keypoints inside the hand (joint centres of MANO, say) must not be pulled onto the
+    object: only those within 3 mm of the collision surface at the open pose take part.
+    """
+    cached = getattr(hand, "_surface_keypoint_parts", None)
+    if cached is not None:
+        return cached
+    with torch.no_grad():
+        state = hand.forward(hand.make_pose(batch_size=1))
+        on_surface = hand.signed_distance(state, state.keypoints)[0].abs() <= 0.003
+    parts = torch.where(on_surface, hand.keypoint_parts, torch.full_like(hand.keypoint_parts, -1))
+    hand._surface_keypoint_parts = parts
+    return parts
 
 
 class RecoveryEnergy:
@@ -61,6 +82,7 @@ class RecoveryEnergy:
     ):
         self.hand = hand
         self.sdf = object_sdf
+        self._nearest: Tensor | None = None
         self.w = weights
         gather = lambda x: torch.gather(x, 1, point_index[..., None].expand(-1, -1, x.shape[-1])) if x.ndim == 3 else torch.gather(x, 1, point_index)
         self.points = gather(targets.points)
@@ -76,9 +98,9 @@ class RecoveryEnergy:
         self._keypoint_targets(targets, in_contact & reliable)
 
     def _keypoint_targets(self, targets: RecoveryTargets, usable: Tensor) -> None:
-        """Per keypoint: which object points it may be pulled to (B, K, S) mask."""
+        """Which keypoints the distance term pulls onto the object: (B, K) bool."""
         hand = self.hand
-        kp_parts = hand.keypoint_parts
+        kp_parts = surface_keypoint_parts(hand)
         if self.part is not None:
             allowed = (self.part[:, None, :] == kp_parts[None, :, None]) & usable[:, None, :]
         else:
@@ -86,10 +108,20 @@ class RecoveryEnergy:
         self.kp_allowed = allowed  # (B, K, S)
         self.kp_active = allowed.any(-1)  # (B, K)
 
-    def __call__(self, pose: Tensor) -> tuple[EnergyTerms, HandState]:
+    def __call__(self, pose: Tensor, refresh: bool = True) -> tuple[EnergyTerms, HandState]:
+        """Energy of (B, 9 + D) poses.
+
+        ``refresh=False`` reuses the nearest hand point of each object point found at the
+        last refresh: the assignment moves slowly over a few steps, the exhaustive search
+        is the costliest part of a step, and the gradient for a fixed assignment is exact.
+        """
         hand, w = self.hand, self.w
         state = hand.forward(pose)
-        c_bar = contact_map(self.points, self.normals, state.surface_points)
+        hand_pts = state.surface_points
+        if refresh or self._nearest is None or self._nearest.shape[0] != pose.shape[0]:
+            self._nearest = nearest_hand_point(self.points, self.normals, hand_pts)
+        dist, _ = aligned_distance(self.points, self.normals, hand_pts, nearest=self._nearest)
+        c_bar = contact_from_distance(dist)
         e_cont = ((self.contact - c_bar) ** 2).sum(-1)
 
         if self.part is not None and self.direction is not None:
@@ -110,8 +142,8 @@ class RecoveryEnergy:
         e_q = (torch.relu(q - hi) + torch.relu(lo - q)).pow(2).sum(-1)
 
         if self.kp_active.any():
-            d = torch.cdist(state.keypoints, self.points)  # (B, K, S)
-            d = d.masked_fill(~self.kp_allowed, float("inf")).min(-1).values
+            # (B, K) distance beyond the margin: a pull from afar, the contact term aligns
+            d = (self.sdf(state.keypoints) - KEYPOINT_MARGIN).clamp_min(0)
             e_dis = torch.where(self.kp_active, d, torch.zeros_like(d)).sum(-1) * CM
         else:
             e_dis = torch.zeros_like(e_cont)

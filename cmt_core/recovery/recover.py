@@ -8,6 +8,7 @@ torch.Size([B, 9 + D])
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -78,12 +79,14 @@ class GraspRecovery:
             kab, ok = kabsch_init(hand, rep.part_centres, rep.part_valid, cfg.init_standoff)
             use = ok & (slot % 2 == 0)  # half the restarts start from the part-centre fit
             poses = torch.where(use[:, None], kab, poses)
+        noisy = perturb(poses, hand, cfg.init_rotation_noise, cfg.init_translation_noise, generator)
+        poses = torch.where((slot == 0)[:, None], poses, noisy)
         if init_poses is not None:
+            # a given start (a template's pose, say) is used as it is, for restart 1 and
+            # every fourth after it
             init = init_poses.to(hand.device, hand.dtype).repeat_interleave(r, dim=0)
             poses = torch.where((slot % 4 == 1)[:, None], init, poses)
-        noisy = perturb(poses, hand, cfg.init_rotation_noise, cfg.init_translation_noise, generator)
-        keep_exact = (slot == 0)[:, None]
-        return torch.where(keep_exact, poses, noisy)
+        return poses
 
     def recover(
         self,
@@ -117,6 +120,10 @@ class GraspRecovery:
                 {"params": [joints], "lr": cfg.lr_joints},
             ]
         )
+        # cosine decay to lr_final_fraction: large steps to move, small ones to settle
+        sched = torch.optim.lr_scheduler.LambdaLR(
+            opt, lambda k: cfg.lr_final_fraction + (1 - cfg.lr_final_fraction) * 0.5 * (1 + math.cos(math.pi * k / max(1, cfg.steps)))
+        )
         history = torch.zeros(cfg.steps)
         steps = range(cfg.steps)
         if cfg.progress:
@@ -125,9 +132,11 @@ class GraspRecovery:
             steps = tqdm(steps, desc=f"recover {hand.name}", unit="step")
         for step in steps:
             opt.zero_grad(set_to_none=True)
-            terms, _ = energy(torch.cat([trans, rot, joints], dim=-1))
+            refresh = step % max(1, cfg.nearest_refresh) == 0
+            terms, _ = energy(torch.cat([trans, rot, joints], dim=-1), refresh=refresh)
             terms.total.sum().backward()
             opt.step()
+            sched.step()
             with torch.no_grad():
                 joints.copy_(hand.clamp_joints(joints))
             history[step] = terms.total.detach().mean().cpu()

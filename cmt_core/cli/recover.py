@@ -1,0 +1,88 @@
+"""``cmt recover``: grasps for any hand from maps, whoever made them."""
+
+from __future__ import annotations
+
+from ._common import add_parser
+
+
+def register(sub) -> None:
+    p = add_parser(
+        sub,
+        "recover",
+        "recover grasps of a hand from contact (+ part + direction) maps on an object",
+        "cmt recover --maps mug_maps.npz --object mug.obj --hand inspire --num 4 --out mug_inspire.json",
+    )
+    p.add_argument("--maps", required=True, help="maps .npz (from `cmt maps`, the model, or your own predictor)")
+    p.add_argument("--object", required=True, help="object mesh or point cloud the maps lie on")
+    p.add_argument("--hand", required=True, help="registered hand to recover (see `cmt hands`)")
+    p.add_argument("--num", type=int, default=None, help="grasps to recover (default: one per map row)")
+    p.add_argument("--out", required=True, help="output grasp file (.json)")
+    p.add_argument("--scale", type=float, default=1.0, help="scale applied to the object (0.001 for millimetres)")
+    p.add_argument("--steps", type=int, default=200, help="optimisation steps (default 200)")
+    p.add_argument("--restarts", type=int, default=8, help="restarts per grasp (default 8)")
+    p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import os
+    from pathlib import Path
+
+    import numpy as np
+    import torch
+    from scipy.spatial import cKDTree
+
+    from ..grasp_file import GraspSet, save_grasp_file
+    from ..maps import maps_from_hand
+    from ..maps.io import load_maps
+    from ..metrics import evaluate_grasps
+    from ..objects.cloud import ObjectCloud
+    from ..plugins import build_registry
+    from ..recovery.config import RecoveryConfig
+    from ..recovery.from_maps import recover_from_maps
+
+    maps = load_maps(args.maps)
+    hand = build_registry().load_hand(args.hand, device=args.device)
+    n = maps["contact"].shape[1]
+    cloud = ObjectCloud.from_file(args.object, n, scale=args.scale, seed=args.seed)
+    if "points" in maps:
+        # the maps' own points are authoritative; normals from the maps or the mesh
+        pts = maps["points"].astype(np.float32)
+        nrm = maps["normals"].astype(np.float32) if "normals" in maps else cloud.normals.cpu().numpy()[cKDTree(cloud.points.cpu().numpy()).query(pts)[1]]
+    else:
+        pts, nrm = cloud.points.cpu().numpy(), cloud.normals.cpu().numpy()
+    contact = torch.as_tensor(maps["contact"], dtype=torch.float32)
+    part = torch.as_tensor(maps["part"]).long() if "part" in maps else None
+    direction = torch.as_tensor(maps["direction"], dtype=torch.float32) if "direction" in maps else None
+    rows = contact.shape[0]
+    num = args.num or rows
+    idx = torch.arange(num) % rows
+    contact = contact[idx]
+    part = None if part is None else part[idx]
+    direction = None if direction is None else direction[idx]
+    config = RecoveryConfig(steps=args.steps, restarts=args.restarts, seed=args.seed, progress=True)
+    sdf = cloud.sdf("grid")
+    result = recover_from_maps(
+        hand, sdf, torch.as_tensor(pts), torch.as_tensor(nrm), contact, part, direction,
+        config=config, use_filter=not args.no_filter,
+    )
+    with torch.no_grad():
+        state = hand.forward(result.poses)
+        got = maps_from_hand(hand, state, torch.as_tensor(pts), torch.as_tensor(nrm))
+        metrics = evaluate_grasps(
+            hand, state, torch.as_tensor(pts), sdf, contact=got.contact, reference_contact=contact.to(got.contact)
+        )
+    err = metrics.contact_error
+    rows_metrics = metrics.to_dicts()
+    for i, m in enumerate(rows_metrics):
+        m["energy"] = float(result.energy[i])
+    out = Path(args.out)
+    mesh_ref = os.path.relpath(Path(args.object).resolve(), out.resolve().parent)
+    gs = GraspSet.from_poses(hand, result.poses, object_mesh=mesh_ref, object_scale=args.scale, metrics=rows_metrics)
+    gs.extra["source_maps"] = str(args.maps)
+    save_grasp_file(gs, out)
+    print(f"wrote {out}: {num} {hand.name} grasps; mean contact error {err.mean():.3f}, "
+          f"max penetration {float(metrics.max_penetration_mm.max()):.2f} mm")
+    return 0

@@ -1,0 +1,100 @@
+"""Maps files (``.npz``): what ``cmt maps`` writes and ``cmt recover`` reads.
+
+Keys: ``points`` (N, 3), ``normals`` (N, 3), ``contact`` (B, N) and optionally ``part``
+(B, N) int64 and ``direction`` (B, N, 3); plus ``hand`` and ``object`` (strings) when known.
+A user's own predicted maps need only ``points``, ``normals`` (or an object mesh to take
+them from) and ``contact``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import CmtError
+
+REQUIRED = ("contact",)
+
+
+class MapsFileError(CmtError):
+    """A maps file is missing, corrupt or inconsistent."""
+
+
+def save_maps(path: str | Path, maps: dict) -> Path:
+    """Write a maps ``.npz`` atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {k: (v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)) for k, v in maps.items() if v is not None}
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "wb") as f:
+        f.write(buf.getvalue())
+    os.replace(tmp, path)
+    return path
+
+
+def load_maps(path: str | Path) -> dict:
+    """Read and check a maps ``.npz``; returns numpy arrays (and strings)."""
+    path = Path(path)
+    if not path.is_file():
+        raise MapsFileError(f"maps file {path} does not exist; make one with `cmt maps --grasps FILE --out {path.name}`")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            out = {k: data[k] for k in data.files}
+    except Exception as exc:  # zip / format errors
+        raise MapsFileError(f"{path}: not a readable .npz maps file ({exc})") from exc
+    for key in REQUIRED:
+        if key not in out:
+            raise MapsFileError(f"{path}: missing array {key!r}")
+    c = out["contact"]
+    if c.ndim == 1:
+        c = c[None]
+    out["contact"] = c
+    b, n = c.shape
+    for key, shape in (("points", (n, 3)), ("normals", (n, 3)), ("part", (b, n)), ("direction", (b, n, 3))):
+        if key in out and tuple(out[key].shape) != shape:
+            if key in ("part", "direction") and out[key].shape == shape[1:]:
+                out[key] = out[key][None]
+                continue
+            raise MapsFileError(f"{path}: {key} has shape {tuple(out[key].shape)}, expected {shape}")
+    for key in ("contact", "direction", "points", "normals"):
+        if key in out and not np.isfinite(out[key]).all():
+            raise MapsFileError(f"{path}: {key} contains NaN or infinity")
+    for key in ("hand", "object"):
+        if key in out:
+            out[key] = str(out[key])
+    return out
+
+
+def compute_grasp_file_maps(grasp_path: str | Path, *, n_points: int = 2048, seed: int = 0, device: str = "cpu") -> dict:
+    """Maps of every grasp in a grasp file on its object (needs the file's hand installed)."""
+    from ..grasp_file import load_grasp_file
+    from ..objects.cloud import ObjectCloud
+    from ..plugins import build_registry
+    from . import maps_from_hand
+
+    gs = load_grasp_file(grasp_path)
+    mesh_path = gs.object_path()
+    if mesh_path is None:
+        raise MapsFileError(f"{grasp_path}: the grasp file names no object mesh")
+    hand = build_registry().load_hand(gs.hand, device=device)
+    cloud = ObjectCloud.from_file(mesh_path, n_points, scale=gs.object_scale, seed=seed)
+    poses = gs.poses(hand)
+    with torch.no_grad():
+        state = hand.forward(poses)
+        m = maps_from_hand(hand, state, cloud.points, cloud.normals)
+    return {
+        "points": cloud.points,
+        "normals": cloud.normals,
+        "contact": m.contact,
+        "part": m.part,
+        "direction": m.direction,
+        "hand": gs.hand,
+        "object": str(mesh_path),
+    }
