@@ -104,7 +104,7 @@ class GraspSet:
             try:
                 joints.append(hand.joints_from_dict(g.joints, check_limits=check_limits))
             except GraspFileError as exc:
-                raise GraspFileError(f"{self._where()}grasp #{i}: {exc}") from exc
+                raise type(exc)(f"{self._where()}grasp #{i}: {exc}") from exc
         rot = quaternion_to_matrix(quat)
         return hand.make_pose(trans.to(hand.device), rot.to(hand.device), torch.stack(joints))
 

@@ -65,7 +65,7 @@ def test_out_of_limits_and_bad_values(hand):
     raw = gs.to_dict()
     raw["grasps"][0]["root"]["translation"] = [0, float("nan"), 0]
     with pytest.raises(GraspFileError, match="NaN"):
-        parse_grasp_dict(raw)
+        parse_grasp_dict(json.loads(json.dumps(raw)))
     raw = gs.to_dict()
     raw["units"] = "mm"
     with pytest.raises(GraspFileError, match="metres"):

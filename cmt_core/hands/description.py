@@ -174,6 +174,11 @@ class HandDescription:
         for kp in self.keypoints:
             if kp.link not in links:
                 raise DescriptionError(f"{self.path}: keypoint {kp.name!r} is on unknown link {kp.link!r}")
+            if kp.fingertip and kp.link not in self.link_parts:
+                raise DescriptionError(
+                    f"{self.path}: fingertip keypoint {kp.name!r} is on link {kp.link!r}, which has no canonical "
+                    "part; map that link in [links] (usually to a distal part)"
+                )
         for j in self.open_pose:
             if j not in joints:
                 raise DescriptionError(f"{self.path}: [open_pose] names unknown joint {j!r}")

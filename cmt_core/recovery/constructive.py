@@ -82,6 +82,14 @@ def place_palm(
     return hand.make_pose(palm_pos - rot @ c, rot, flat)
 
 
+def distal_gaps(hand: HandModel, state, object_sdf) -> Tensor:
+    """(B, F) distance from each fingertip's distal part (its nearest surface point) to the object."""
+    sd = object_sdf(state.surface_points)  # (B, P)
+    masks = hand.surface_parts[None, :] == hand.fingertip_parts[:, None]  # (F, P)
+    big = torch.full_like(sd, 1.0)
+    return torch.stack([torch.where(m[None], sd, big).min(-1).values for m in masks], dim=-1)
+
+
 def close_fingers(
     hand: HandModel,
     pose: Tensor,
@@ -91,9 +99,10 @@ def close_fingers(
     penetration_weight: float = 20.0,
     target_gap: float = 0.001,
 ) -> Tensor:
-    """Move the joints (root fixed) until fingertips touch the surface, without penetration.
+    """Move the joints (root fixed) until the distal parts touch the surface, without penetration.
 
-    Minimises Σ_tips |sdf(tip) − target_gap| + w·Σ_points ReLU(−sdf(point)) over the joints.
+    Minimises Σ_fingers |gap_f − target_gap| + w·Σ_points ReLU(−sdf(point)) over the joints,
+    gap_f the distance of finger f's distal part to the object (:func:`distal_gaps`).
     """
     root = pose[:, :9].detach()
     joints = pose[:, 9:].detach().clone().requires_grad_(True)
@@ -101,9 +110,9 @@ def close_fingers(
     for _ in range(steps):
         opt.zero_grad(set_to_none=True)
         state = hand.forward(torch.cat([root, joints], dim=-1))
-        tip_sd = object_sdf(state.fingertips)
+        gaps = distal_gaps(hand, state, object_sdf)
         pen = torch.relu(-object_sdf(state.surface_points))
-        loss = (tip_sd - target_gap).abs().sum() + penetration_weight * pen.sum()
+        loss = (gaps - target_gap).abs().sum() + penetration_weight * pen.sum()
         loss.backward()
         opt.step()
         with torch.no_grad():
@@ -118,12 +127,15 @@ def constructive_grasp(
     approach: Tensor,
     finger_axis: Tensor | None = None,
     steps: int = 80,
+    shifts: tuple[float, ...] = (-0.04, -0.02, 0.0, 0.02, 0.04),
 ) -> Tensor:
     """Grasps (B, 9 + D) of the object from each approach direction (B, 3).
 
     object_points: (N, 3) object surface samples (their centroid is aimed at).
-    finger_axis: (B, 3) desired finger direction; default: orthogonal to the approach and
-    as close to the object's longest principal axis as possible.
+    finger_axis: (B, 3) desired finger direction; default: across the object's longest
+    principal axis, orthogonal to the approach (the fingers wrap around the long axis).
+    shifts: palm offsets along the finger axis tried per approach (m); the one whose
+    fingertips end closest to the surface without penetration is kept.
     """
     approach = torch.nn.functional.normalize(approach.to(hand.device, hand.dtype), dim=-1)
     b = approach.shape[0]
@@ -138,5 +150,17 @@ def constructive_grasp(
         degenerate = finger_axis.norm(dim=-1, keepdim=True) < 1e-3
         fallback = torch.cross(approach, vecs[:, 0][None].expand(b, 3), dim=-1)
         finger_axis = torch.where(degenerate, fallback, finger_axis)
-    pose = place_palm(hand, object_sdf, centre, approach, finger_axis.to(hand.device, hand.dtype))
-    return close_fingers(hand, pose, object_sdf, steps=steps)
+    finger_axis = torch.nn.functional.normalize(finger_axis.to(hand.device, hand.dtype), dim=-1)
+    # where along the fingers the object should sit depends on the hand's proportions and
+    # the object's size: try a few palm offsets along the finger axis, keep the best
+    shifts = torch.tensor(shifts, dtype=hand.dtype, device=hand.device)
+    s = shifts.numel()
+    aim = (centre[:, None] + shifts[None, :, None] * finger_axis[:, None]).reshape(b * s, 3)
+    rep = lambda x: x.repeat_interleave(s, dim=0)
+    pose = place_palm(hand, object_sdf, aim, rep(approach), rep(finger_axis))
+    pose = close_fingers(hand, pose, object_sdf, steps=steps)
+    with torch.no_grad():
+        state = hand.forward(pose)
+        score = distal_gaps(hand, state, object_sdf).abs().sum(-1) + 20 * torch.relu(-object_sdf(state.surface_points)).sum(-1)
+    best = score.reshape(b, s).argmin(-1)
+    return pose.reshape(b, s, -1)[torch.arange(b, device=pose.device), best]

@@ -8,9 +8,10 @@ E = λ_cont·E_cont + λ_dir·E_dir + λ_h·(λ_pen·E_pen + λ_q·E_q + λ_dis�
   current centre of part p̂_i, and w_i = ĉ_i on reliable points (0 elsewhere).
 - E_pen = Σ_h ReLU(−ς(h)) over hand surface points, ς the object's signed distance, in cm.
 - E_q = ‖ReLU(θ − θ_upper) + ReLU(θ_lower − θ)‖².
-- E_dis = Σ_k ReLU(ς(h_k) − 1 cm) in cm: the distance to the object surface of the keypoints
-  (on the hand's surface) whose part the maps put in contact at reliable points (every
-  surface keypoint when there is no part map).
+- E_dis = Σ_j ReLU(min_{h ∈ part j} ς(h) − 5 mm) in cm, over the parts j the maps put in
+  contact at reliable points: the paper's "keypoints closer to the object" read for any
+  hand as the closest surface point of each part that should touch (fixed keypoints on a
+  large part such as a palm need not touch, and the maps say which parts must).
 """
 
 from __future__ import annotations
@@ -21,15 +22,15 @@ import torch
 from torch import Tensor
 
 from ..hands.model import HandModel, HandState
+from ..parts import NUM_PARTS
 from ..maps.contact import aligned_distance, contact_from_distance, nearest_hand_point
 from .config import EnergyWeights
 from .targets import RecoveryTargets
 
 CM = 100.0  #: metres → centimetres inside the energy
-#: E_dis pulls a keypoint only while it is farther than this from the surface (m): a finger
-#: touching with its side keeps its tip keypoint a radius away, and the contact term, not
-#: E_dis, decides the last centimetre
-KEYPOINT_MARGIN = 0.01
+#: E_dis pulls a part only while its closest point is farther than this from the surface
+#: (m): a part whose points read c > 0.5 may stand up to ~8 mm off (c = exp(−(D/σ)²))
+PART_MARGIN = 0.005
 
 
 @dataclass
@@ -45,23 +46,6 @@ class EnergyTerms:
 
     def as_dict(self) -> dict[str, Tensor]:
         return {k: getattr(self, k) for k in ("total", "contact", "direction", "penetration", "joint_limits", "distance")}
-
-
-def surface_keypoint_parts(hand: HandModel) -> Tensor:
-    """(K,) part of each keypoint that lies on the hand's surface, −1 for the others.
-
-    Keypoints inside the hand (joint centres of MANO, say) must not be pulled onto the
-    object: only those within 3 mm of the collision surface at the open pose take part.
-    """
-    cached = getattr(hand, "_surface_keypoint_parts", None)
-    if cached is not None:
-        return cached
-    with torch.no_grad():
-        state = hand.forward(hand.make_pose(batch_size=1))
-        on_surface = hand.signed_distance(state, state.keypoints)[0].abs() <= 0.003
-    parts = torch.where(on_surface, hand.keypoint_parts, torch.full_like(hand.keypoint_parts, -1))
-    hand._surface_keypoint_parts = parts
-    return parts
 
 
 class RecoveryEnergy:
@@ -95,18 +79,22 @@ class RecoveryEnergy:
         if self.part is not None:
             reliable = reliable & (self.part >= 0)
         self.dir_weight = self.contact * reliable.to(self.contact.dtype)
-        self._keypoint_targets(targets, in_contact & reliable)
+        self._active_parts(in_contact & reliable)
 
-    def _keypoint_targets(self, targets: RecoveryTargets, usable: Tensor) -> None:
-        """Which keypoints the distance term pulls onto the object: (B, K) bool."""
-        hand = self.hand
-        kp_parts = surface_keypoint_parts(hand)
-        if self.part is not None:
-            allowed = (self.part[:, None, :] == kp_parts[None, :, None]) & usable[:, None, :]
-        else:
-            allowed = usable[:, None, :].expand(-1, len(kp_parts), -1)
-        self.kp_allowed = allowed  # (B, K, S)
-        self.kp_active = allowed.any(-1)  # (B, K)
+    def _active_parts(self, usable: Tensor) -> None:
+        """Which hand parts the distance term pulls onto the object: (B, J) bool.
+
+        A part is active when at least two reliable in-contact points carry its label (any
+        part of the hand's surface when there is no part map).
+        """
+        b = usable.shape[0]
+        if self.part is None:
+            self.part_active = self.hand.part_mask[None].expand(b, -1) & usable.any(-1, keepdim=True)
+            return
+        idx = self.part.clamp_min(0)
+        counts = torch.zeros(b, NUM_PARTS, dtype=torch.long, device=idx.device)
+        counts.scatter_add_(1, idx, (usable & (self.part >= 0)).long())
+        self.part_active = counts >= 2
 
     def __call__(self, pose: Tensor, refresh: bool = True) -> tuple[EnergyTerms, HandState]:
         """Energy of (B, 9 + D) poses.
@@ -141,10 +129,12 @@ class RecoveryEnergy:
         q = pose[:, 9:]
         e_q = (torch.relu(q - hi) + torch.relu(lo - q)).pow(2).sum(-1)
 
-        if self.kp_active.any():
-            # (B, K) distance beyond the margin: a pull from afar, the contact term aligns
-            d = (self.sdf(state.keypoints) - KEYPOINT_MARGIN).clamp_min(0)
-            e_dis = torch.where(self.kp_active, d, torch.zeros_like(d)).sum(-1) * CM
+        if self.part_active.any():
+            # distance of each active part (its closest surface point) to the object
+            b = sd_hand.shape[0]
+            index = hand.surface_parts[None].expand(b, -1)
+            gap = sd_hand.new_full((b, NUM_PARTS), 1.0).scatter_reduce(1, index, sd_hand, "amin", include_self=True)
+            e_dis = (torch.relu(gap - PART_MARGIN) * self.part_active.to(gap.dtype)).sum(-1) * CM
         else:
             e_dis = torch.zeros_like(e_cont)
 

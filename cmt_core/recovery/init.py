@@ -118,3 +118,21 @@ def perturb(pose: Tensor, hand: HandModel, rot_std: float, trans_std: float, gen
 def roll_angles(restarts: int, dtype=torch.float32) -> Tensor:
     """Evenly spread roll angles for ``restarts`` approach starts."""
     return torch.arange(restarts, dtype=dtype) * (2 * math.pi / max(restarts, 1))
+
+
+def palm_aligned_pose(source: HandModel, source_pose: Tensor, target: HandModel) -> Tensor:
+    """Root poses of ``target`` whose palm frame matches ``source``'s (open joints).
+
+    source_pose: (B, 9 + D_source). The palm centres coincide and the palm normals and
+    finger directions agree, so a template grasp of one hand starts another hand's
+    recovery in the same place.
+    """
+    _, rs, _ = source.split_pose(source_pose)
+    ts = source_pose[:, :3]
+    cs, ns, fs = (x.to(source_pose) for x in _palm(source))
+    ct, nt, ft = _palm(target)
+    world = frame_from_axes((rs @ ns), (rs @ fs))
+    local = frame_from_axes(nt[None], ft[None])[0]
+    rot = (world @ local.T).to(target.dtype)
+    centre = (rs @ cs + ts).to(target.dtype)
+    return target.make_pose(centre - rot @ ct, rot)
