@@ -27,5 +27,5 @@ def run(args) -> int:
     save_maps(args.out, maps)
     c = maps["contact"]
     print(f"wrote {args.out}: {c.shape[0]} grasps x {c.shape[1]} points, hand {maps['hand']}, "
-          f"mean points in contact (c > 0.5): {(c > 0.5).sum(1).mean():.1f}")
+          f"mean points in contact (c > 0.5): {(c > 0.5).sum(1).float().mean():.1f}")
     return 0

@@ -1,0 +1,54 @@
+"""The command line: `cmt hands`, and `cmt maps` → `cmt recover` across hands."""
+
+from __future__ import annotations
+
+import json
+
+import torch
+import trimesh
+
+from cmt_core.cli import main
+from cmt_core.grasp_file import GraspSet, load_grasp_file, save_grasp_file
+from cmt_core.objects.cloud import ObjectCloud
+from cmt_core.recovery import constructive_grasp
+from cmt_core.testing import load_registered_hand
+
+
+def test_hands_json(capsys):
+    assert main(["hands", "--json"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    assert {"shadowhand", "inspire", "mano"} <= set(rows)
+    for name in ("shadowhand", "inspire", "mano"):
+        r = rows[name]
+        assert r["num_joints"] == len(r["joint_names"]) > 0
+        assert r["plugin"] and r["distribution"].startswith("cmt")
+        assert r["num_surface_points"] > 0 and r["num_keypoints"] > 0 and "palm" in r["parts_present"]
+    assert rows["shadowhand"]["num_joints"] == 24 and rows["inspire"]["num_joints"] == 6
+
+
+def test_unknown_hand_is_a_clear_error(capsys):
+    assert main(["hands", "show", "no_such_hand"]) == 1
+    err = capsys.readouterr().err
+    assert "no_such_hand" in err and "shadowhand" in err
+
+
+def test_maps_then_recover_with_another_hand(tmp_path, capsys):
+    mesh = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=48)
+    mesh.export(tmp_path / "can.obj")
+    shadow = load_registered_hand("shadowhand")
+    cloud = ObjectCloud.from_mesh(mesh, 1024)
+    pose = constructive_grasp(shadow, cloud.sdf("grid", resolution=48), cloud.points, torch.tensor([[1.0, 0, 0]]))
+    save_grasp_file(GraspSet.from_poses(shadow, pose, object_mesh="can.obj", task="hold the can"), tmp_path / "g.json")
+    assert main(["maps", "--grasps", str(tmp_path / "g.json"), "--out", str(tmp_path / "m.npz"), "--points", "1024"]) == 0
+    out = tmp_path / "inspire.json"
+    code = main([
+        "recover", "--maps", str(tmp_path / "m.npz"), "--object", str(tmp_path / "can.obj"), "--hand", "inspire",
+        "--steps", "60", "--restarts", "2", "--out", str(out),
+    ])
+    assert code == 0
+    gs = load_grasp_file(out)
+    assert gs.hand == "inspire" and len(gs.grasps) == 1
+    assert gs.object_path().resolve() == (tmp_path / "can.obj").resolve()
+    metrics = gs.grasps[0].metrics
+    assert {"penetration_mm", "coverage", "contact_error", "energy"} <= set(metrics)
+    gs.poses(load_registered_hand("inspire"))  # joints by name, within limits
