@@ -1,0 +1,410 @@
+"""Cascaded conditional diffusion for contact, part and direction map transfer.
+
+Paper Sec. 3.1 (dual-branch conditional diffusion), Sec. 3.2 and A.1 (the cascade).
+Shape letters: B batch, n template points, N target points, J = 16 parts, C the channels of
+a stage's map, S_L bottleneck tokens, d their width, T diffusion timesteps.
+
+One **stage** (:class:`TransferStage`) transfers one map (or, for the "unified" ablation,
+the 20 concatenated channels):
+
+* template branch: ``h_e = f_enc(x_e, template maps)``, the PointNet++ encoder's bottleneck
+  (B, S_L, d); ``A_e(h_e, h_a^t)`` then ``f_dec`` reconstruct the template's own map, which
+  gives the reconstruction loss (contact: MSE, Eq. 2; part: NLL over J, Sec. 3.2;
+  direction: negative cosine, Sec. 3.2);
+* target branch (the denoiser eps_theta, Sec. 3.1):
+  ``h_a^t = g_enc(x_a, earlier predicted maps, z_t)``; ``A_a(h_a^t, h_e)`` (Eq. 4); the
+  condition vector ``Swish(time_mlp(t) + text_mlp(f_l(l)))`` is added at the bottleneck
+  and FiLM-modulates every decoder layer; ``g_dec`` predicts the noise eps (Eq. 3).
+
+The cascade (A.1): stage ``contact`` sees the template contact; stage ``part`` the template
+contact + part and the target's predicted contact; stage ``direction`` the template's three
+maps and the target's predicted contact + part. Training uses the target's true earlier maps
+(teacher forcing); sampling uses the maps the earlier stages just produced. The loss of a
+stage is L_recon + lambda L_diff (lambda = ``config.diff_weight``, paper 1); the model's loss
+is the sum over stages.
+
+Sampling never needs the template reconstruction: ``A_e`` depends on ``h_a^t`` only to train
+the template branch, so :meth:`CascadedTransferModel.sample` runs ``f_enc`` once per stage per
+call and the target branch once per denoising step. The point geometry (FPS, neighbour
+indices) of each cloud is computed once per call and shared by all stages and steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Mapping, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from ..parts import NUM_PARTS
+from . import maps as mapcodec
+from .adaptation import CrossAttentionAdapter, PooledAdapter
+from .config import ModelConfig
+from .ddpm import DDPMScheduler
+from .embeddings import TimestepEmbedding
+from .pointnet2 import PointGeometry, PointNet2UNet, build_geometries, build_geometry
+from .samplers import SamplerName, make_sampler
+from .text import TextEncoderLike, build_text_encoder
+
+StageName = Literal["contact", "part", "direction", "unified"]
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """Which maps a stage reads and writes."""
+
+    name: StageName
+    template_maps: tuple[str, ...]  #: template maps given to f_enc (ground truth)
+    target_maps: tuple[str, ...]  #: target maps given to g_enc (earlier predictions)
+    output_maps: tuple[str, ...]  #: maps this stage diffuses (and reconstructs)
+
+    @property
+    def map_channels(self) -> int:
+        return sum(mapcodec.MAP_CHANNELS[m] for m in self.output_maps)
+
+    @property
+    def template_channels(self) -> int:
+        return sum(mapcodec.MAP_CHANNELS[m] for m in self.template_maps)
+
+    @property
+    def target_channels(self) -> int:
+        return sum(mapcodec.MAP_CHANNELS[m] for m in self.target_maps)
+
+
+def stage_specs(cascade: str) -> tuple[StageSpec, ...]:
+    """The stages of each ``ablation.cascade`` mode, in the order they run."""
+    if cascade == "cascaded":
+        return (
+            StageSpec("contact", ("contact",), (), ("contact",)),
+            StageSpec("part", ("contact", "part"), ("contact",), ("part",)),
+            StageSpec("direction", ("contact", "part", "direction"), ("contact", "part"), ("direction",)),
+        )
+    if cascade == "independent":
+        return (
+            StageSpec("contact", ("contact",), (), ("contact",)),
+            StageSpec("part", ("part",), (), ("part",)),
+            StageSpec("direction", ("direction",), (), ("direction",)),
+        )
+    if cascade == "unified":
+        return (StageSpec("unified", mapcodec.MAP_NAMES, (), mapcodec.MAP_NAMES),)
+    raise ValueError(f"unknown cascade mode {cascade!r}")
+
+
+class TransferStage(nn.Module):
+    """Template branch (f_enc, A_e, f_dec) and target branch (g_enc, A_a, g_dec) of one map."""
+
+    def __init__(self, config: ModelConfig, spec: StageSpec):
+        super().__init__()
+        self.spec = spec
+        bb = config.backbone
+        d = bb.feature_dim
+        ab = config.ablation
+        ad = config.adaptation
+        self.coord_scale = bb.coord_scale
+        c = spec.map_channels
+        # template branch: input = xyz + template maps; level-0 skip = xyz only, so the
+        # reconstruction has to pass through h_e (and A_e) instead of copying its input.
+        self.template_net = PointNet2UNet(bb, 3 + spec.template_channels, 3)
+        self.template_head = nn.Linear(self.template_net.out_channels, c)
+        self.adapt_template = (
+            CrossAttentionAdapter(d, ad.heads, ad.head_dim, ad.mlp_hidden) if ab.adapt_template == "attention" else None
+        )
+        # target branch: input = xyz + earlier predicted maps + noisy map z_t
+        target_in = 3 + spec.target_channels + c
+        self.target_net = PointNet2UNet(bb, target_in, target_in, cond_dim=config.cond_dim)
+        self.target_head = nn.Linear(self.target_net.out_channels, c)
+        if ab.adapt_target == "attention":
+            self.adapt_target: nn.Module | None = CrossAttentionAdapter(d, ad.heads, ad.head_dim, ad.mlp_hidden)
+        elif ab.adapt_target == "pooled":
+            self.adapt_target = PooledAdapter(d, ad.mlp_hidden)
+        else:
+            self.adapt_target = None
+        self.time_embed = TimestepEmbedding(config.time_embed_dim, config.cond_dim)
+        self.text_proj = (
+            nn.Sequential(nn.Linear(config.text.dim, config.cond_dim), nn.SiLU(), nn.Linear(config.cond_dim, config.cond_dim))
+            if ab.use_text
+            else None
+        )
+        self.bottleneck_cond = nn.Linear(config.cond_dim, d)
+
+    # ------------------------------------------------------------ template branch
+    def template_inputs(self, points: Tensor, maps: Mapping[str, Tensor]) -> Tensor:
+        """(B, n, 3 + C_template): scaled xyz and the template's maps."""
+        parts = [points / self.coord_scale] + [mapcodec.as_inputs(m, maps[m]) for m in self.spec.template_maps]
+        return torch.cat(parts, dim=-1)
+
+    def encode_template(self, geometry: PointGeometry, inputs: Tensor) -> list[Tensor]:
+        """f_enc: per-level features; the last, (B, S_L, d), is h_e."""
+        return self.template_net.encode(geometry, inputs)
+
+    def reconstruct(self, geometry: PointGeometry, encoded: list[Tensor], h_a: Tensor) -> Tensor:
+        """f_dec(A_e(h_e, h_a^t)): (B, n, C) raw outputs (logits for part, see losses)."""
+        h_e = encoded[-1]
+        h = self.adapt_template(h_e, h_a) if self.adapt_template is not None else h_e
+        skip0 = geometry.points / self.coord_scale
+        return self.template_head(self.template_net.decode(geometry, encoded, h, skip0))
+
+    # -------------------------------------------------------------- target branch
+    def text_condition(self, text: Tensor | None) -> Tensor | None:
+        """f_l(l) projected to the condition width: (B, D_text) -> (B, cond_dim), or None."""
+        if self.text_proj is None:
+            return None
+        if text is None:
+            raise ValueError("this model uses the task text: pass texts or a text embedding")
+        return self.text_proj(text)
+
+    def condition(self, t: Tensor, text_cond: Tensor | None) -> Tensor:
+        """Swish(time_mlp(t) + text_cond): (B, cond_dim) from timesteps t (B,)."""
+        cond = self.time_embed(t)
+        if text_cond is not None:
+            cond = cond + text_cond
+        return F.silu(cond)
+
+    def target_conditions(self, points: Tensor, maps: Mapping[str, Tensor]) -> Tensor:
+        """(B, N, 3 + C_earlier): scaled xyz and the earlier (predicted) maps.
+
+        Constant over the denoising steps of a stage, so sampling builds it once.
+        """
+        parts = [points / self.coord_scale] + [mapcodec.as_inputs(m, maps[m]) for m in self.spec.target_maps]
+        return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
+
+    def target_inputs(self, conditions: Tensor, z_t: Tensor) -> Tensor:
+        """(B, N, 3 + C_earlier + C): the conditions and the noisy map z_t."""
+        return torch.cat([conditions, z_t], dim=-1)
+
+    def denoise(self, geometry: PointGeometry, inputs: Tensor, h_e: Tensor, cond: Tensor) -> tuple[Tensor, Tensor]:
+        """eps_theta: (B, N, C) predicted noise, and h_a^t (B, S_L, d)."""
+        encoded = self.target_net.encode(geometry, inputs)
+        h_a = encoded[-1]
+        h = self.adapt_target(h_a, h_e) if self.adapt_target is not None else h_a
+        h = h + self.bottleneck_cond(cond)[:, None, :]
+        out = self.target_net.decode(geometry, encoded, h, inputs, cond)
+        return self.target_head(out), h_a
+
+
+def recon_loss(name: str, output: Tensor, target: Tensor) -> Tensor:
+    """Template reconstruction loss of one map (paper Eq. 2 and Sec. 3.2).
+
+    contact: MSE(output, c_e) on the linear output (a sigmoid would saturate and stall the
+    template branch at higher learning rates); part: NLL of log_softmax(output) over J
+    parts; direction: -mean cos(output, d_e).
+    """
+    if name == "contact":
+        return F.mse_loss(output[..., 0], target.to(output.dtype))
+    if name == "part":
+        return F.cross_entropy(output.reshape(-1, NUM_PARTS), target.reshape(-1).long())
+    if name == "direction":
+        return -F.cosine_similarity(output, target.to(output.dtype), dim=-1, eps=1e-8).mean()
+    raise ValueError(f"unknown map {name!r}")
+
+
+class CascadedTransferModel(nn.Module):
+    """Contact -> part -> direction map transfer from a template to a target (Sec. 3).
+
+    ``CascadedTransferModel(config, text_encoder=None)``. The text encoder is not part of the
+    weights; when none is given and texts are passed, the one ``config.text`` names is built
+    on first use (offline). ``forward(batch)`` (alias ``loss``) returns the loss terms;
+    :meth:`sample` generates target maps.
+    """
+
+    def __init__(self, config: ModelConfig | None = None, text_encoder: TextEncoderLike | None = None):
+        super().__init__()
+        self.config = config or ModelConfig()
+        self.specs = stage_specs(self.config.ablation.cascade)
+        self.stages = nn.ModuleDict({spec.name: TransferStage(self.config, spec) for spec in self.specs})
+        self.noise = DDPMScheduler(self.config.scheduler)
+        self._text_encoder = None
+        if text_encoder is not None:
+            self.text_encoder = text_encoder
+
+    # ------------------------------------------------------------------ text
+    @property
+    def text_encoder(self) -> TextEncoderLike:
+        if self._text_encoder is None:
+            self._text_encoder = build_text_encoder(self.config.text)
+        return self._text_encoder
+
+    @text_encoder.setter
+    def text_encoder(self, encoder: TextEncoderLike) -> None:
+        if encoder.dim != self.config.text.dim:
+            raise ValueError(
+                f"text encoder gives {encoder.dim}-d embeddings, the model expects "
+                f"{self.config.text.dim} (config.text.dim)"
+            )
+        self._text_encoder = encoder
+
+    def encode_text(self, texts: Sequence[str]) -> Tensor:
+        """texts (B,) -> (B, D_text) on the model's device, through the (cached) encoder."""
+        return self.text_encoder.encode(list(texts)).to(self.device)
+
+    def _text(self, batch_size: int, text_embedding: Tensor | None, texts: Sequence[str] | None) -> Tensor | None:
+        if not self.config.ablation.use_text:
+            return None
+        if text_embedding is None:
+            if texts is None:
+                raise ValueError("this model uses the task text: pass `texts` or `text_embedding`")
+            if isinstance(texts, str):
+                texts = [texts]
+            text_embedding = self.encode_text(texts)
+        text_embedding = text_embedding.to(self.device, torch.float32)
+        if text_embedding.dim() == 1:
+            text_embedding = text_embedding[None]
+        if text_embedding.shape[-1] != self.config.text.dim:
+            raise ValueError(f"text embedding has width {text_embedding.shape[-1]}, expected {self.config.text.dim}")
+        if text_embedding.shape[0] == 1 and batch_size > 1:
+            text_embedding = text_embedding.expand(batch_size, -1)
+        if text_embedding.shape[0] != batch_size:
+            raise ValueError(f"{text_embedding.shape[0]} text embeddings for a batch of {batch_size}")
+        return text_embedding
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.parameters()).device
+
+    def geometry(self, points: Tensor) -> PointGeometry:
+        """Backbone geometry of (B, N, 3) points (FPS + grouping), reusable across calls."""
+        return build_geometry(points, self.config.backbone)
+
+    # ------------------------------------------------------------------ training
+    def forward(
+        self,
+        batch: Mapping[str, object],
+        text_embedding: Tensor | None = None,
+        generator: torch.Generator | None = None,
+    ) -> dict[str, Tensor]:
+        """Loss terms of a batch (see :mod:`cmt_core.diffusion.data` for its keys).
+
+        Returns ``{"<map>_recon", "<stage>_diff", ..., "total"}``, scalars; ``total`` is
+        sum over stages of L_recon + lambda L_diff. Timesteps and noise come from
+        ``generator`` (or torch's global generator).
+        """
+        dev = self.device
+        tp = batch["template_points"].to(dev, torch.float32)
+        ap = batch["target_points"].to(dev, torch.float32)
+        b = tp.shape[0]
+        template = {m: batch[f"template_{m}"].to(dev) for m in mapcodec.MAP_NAMES}
+        target = {m: batch[f"target_{m}"].to(dev) for m in mapcodec.MAP_NAMES}
+        if text_embedding is None and "text_embedding" in batch:
+            text_embedding = batch["text_embedding"]  # type: ignore[assignment]
+        text = self._text(b, text_embedding, batch.get("task_text"))  # type: ignore[arg-type]
+        geom_e, geom_a = build_geometries(self.config.backbone, tp, ap)
+        terms: dict[str, Tensor] = {}
+        total = tp.new_zeros(())
+        lam = self.config.diff_weight
+        for spec in self.specs:
+            stage: TransferStage = self.stages[spec.name]  # type: ignore[assignment]
+            encoded = stage.encode_template(geom_e, stage.template_inputs(tp, template))
+            x0 = torch.cat([mapcodec.encode(m, target[m]) for m in spec.output_maps], dim=-1)
+            t = torch.randint(0, self.noise.num_train_timesteps, (b,), device=dev, generator=generator)
+            eps = torch.randn(x0.shape, device=dev, generator=generator)
+            z_t = self.noise.add_noise(x0, eps, t)
+            inputs = stage.target_inputs(stage.target_conditions(ap, target), z_t)
+            cond = stage.condition(t, stage.text_condition(text))
+            eps_hat, h_a = stage.denoise(geom_a, inputs, encoded[-1], cond)
+            diff = F.mse_loss(eps_hat, eps)
+            recon_out = stage.reconstruct(geom_e, encoded, h_a)
+            recon = tp.new_zeros(())
+            start = 0
+            for m in spec.output_maps:
+                width = mapcodec.MAP_CHANNELS[m]
+                term = recon_loss(m, recon_out[..., start : start + width], template[m])
+                terms[f"{m}_recon"] = term
+                recon = recon + term
+                start += width
+            terms[f"{spec.name}_diff"] = diff
+            total = total + recon + lam * diff
+        terms["total"] = total
+        return terms
+
+    def loss(self, batch: Mapping[str, object], text_embedding: Tensor | None = None) -> dict[str, Tensor]:
+        """Same as calling the model: the loss terms of ``batch``."""
+        return self(batch, text_embedding)
+
+    # ------------------------------------------------------------------ sampling
+    @torch.no_grad()
+    def sample(
+        self,
+        template_points: Tensor,
+        template_contact: Tensor,
+        template_part: Tensor,
+        template_direction: Tensor,
+        target_points: Tensor,
+        text_embedding: Tensor | None = None,
+        texts: Sequence[str] | str | None = None,
+        *,
+        sampler: SamplerName = "ddim",
+        steps: int | None = None,
+        eta: float = 0.0,
+        generator: torch.Generator | None = None,
+        allowed_parts: Tensor | None = None,
+        stop_after: Literal["contact", "part", "direction"] = "direction",
+    ) -> dict[str, Tensor]:
+        """Transfer the template's maps onto the target.
+
+        template_points (B|1, n, 3) metres, template_contact (B|1, n) in [0, 1],
+        template_part (B|1, n) int64 in [0, J), template_direction (B|1, n, 3) unit,
+        target_points (B, N, 3) metres; a template batch of 1 is shared by all B targets.
+        Text: ``text_embedding`` (B|1, D_text) or ``texts`` (B|1 strings).
+        ``sampler``: "ddpm" (``steps`` default T, the paper's) or "ddim" (default 50).
+        ``allowed_parts``: (J,) or (B, J) bool, restricts the part argmax.
+        ``stop_after``: skip the later stages ("contact" samples only the contact map;
+        the unified ablation always samples all maps at once).
+
+        Returns ``contact`` (B, N) in [0, 1], ``part`` (B, N) int64, ``part_probs``
+        (B, N, J), ``direction`` (B, N, 3) unit (only the maps sampled).
+        """
+        was_training = self.training
+        self.eval()
+        try:
+            return self._sample(
+                template_points, template_contact, template_part, template_direction, target_points,
+                text_embedding, texts, sampler, steps, eta, generator, allowed_parts, stop_after,
+            )
+        finally:
+            self.train(was_training)
+
+    def _sample(self, tp, tc, tpart, td, ap, text_embedding, texts, sampler, steps, eta, generator, allowed_parts, stop_after):
+        dev = self.device
+        tp, ap = tp.to(dev, torch.float32), ap.to(dev, torch.float32)
+        if tp.dim() == 2:
+            tp, tc, tpart, td = tp[None], tc[None], tpart[None], td[None]
+        if ap.dim() == 2:
+            ap = ap[None]
+        b = ap.shape[0]
+        if tp.shape[0] not in (1, b):
+            raise ValueError(f"template batch {tp.shape[0]} does not match target batch {b} (use 1 or {b})")
+        template = {"contact": tc.to(dev), "part": tpart.to(dev), "direction": td.to(dev)}
+        for name, value in template.items():
+            if value.shape[:2] != tp.shape[:2]:
+                raise ValueError(f"template_{name} has shape {tuple(value.shape)}, points {tuple(tp.shape)}")
+        text = self._text(b, text_embedding, texts)
+        geom_e, geom_a = build_geometries(self.config.backbone, tp, ap)
+        predicted: dict[str, Tensor] = {}
+        out: dict[str, Tensor] = {}
+        order = ("contact", "part", "direction")
+        for spec in self.specs:
+            stage: TransferStage = self.stages[spec.name]  # type: ignore[assignment]
+            h_e = stage.encode_template(geom_e, stage.template_inputs(tp, template))[-1]
+            if h_e.shape[0] != b:
+                h_e = h_e.expand(b, -1, -1)
+            scheduler = make_sampler(sampler, self.config.scheduler, steps, eta)
+            z = torch.randn((b, ap.shape[1], spec.map_channels), device=dev, generator=generator)
+            conditions = stage.target_conditions(ap, predicted)  # fixed over the steps
+            text_cond = stage.text_condition(text)  # fixed over the steps
+            for t in scheduler.timesteps:
+                t_batch = torch.full((b,), int(t), device=dev, dtype=torch.long)
+                cond = stage.condition(t_batch, text_cond)
+                eps, _ = stage.denoise(geom_a, stage.target_inputs(conditions, z), h_e, cond)
+                z = scheduler.step(eps, t, z, generator=generator).prev_sample
+            start = 0
+            for m in spec.output_maps:
+                width = mapcodec.MAP_CHANNELS[m]
+                decoded = mapcodec.decode(m, z[..., start : start + width], allowed_parts)
+                out.update(decoded)
+                predicted[m] = decoded[m]
+                start += width
+            if spec.name != "unified" and order.index(spec.name) >= order.index(stop_after):
+                break
+        return out
