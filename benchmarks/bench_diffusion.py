@@ -8,7 +8,9 @@ Not a test: it prints figures. Measures, for the CPU default config (or --config
   and DDPM-1000 at batch 1 and 8, total and per map (= per target).
 
 Wall-clock times are the median of ``--repeats`` runs after a warm-up; process CPU time is
-printed too, because on a shared machine wall time includes waiting for the CPU.
+printed too, because on a shared machine wall time includes waiting for the CPU. On an
+oversubscribed machine torch's default thread pool stalls badly; compare with
+``--threads 1``.
 
     python benchmarks/bench_diffusion.py                 # everything (DDPM-1000 takes long)
     python benchmarks/bench_diffusion.py --quick         # batch 8 / 1024 points, DDIM only

@@ -34,7 +34,8 @@ OUT/checkpoints/, and --resume continues from the newest one.
 --config takes a JSON or TOML file with a [model] table (see cmt_core.diffusion.config;
 the default is the CPU-sized model; `preset = "paper"` starts from the paper's sizes and
 the other keys override it) and a [train] table (see cmt_core.diffusion.training.TrainConfig).
-Command-line options override the file."""
+Command-line options override the file. On a shared or oversubscribed CPU, run with
+OMP_NUM_THREADS=1: torch's intra-op thread pool stalls when its threads lose their cores."""
 
 
 def register(subparsers) -> argparse.ArgumentParser:

@@ -348,7 +348,8 @@ class CascadedTransferModel(nn.Module):
         target_points (B, N, 3) metres; a template batch of 1 is shared by all B targets.
         Text: ``text_embedding`` (B|1, D_text) or ``texts`` (B|1 strings).
         ``sampler``: "ddpm" (``steps`` default T, the paper's) or "ddim" (default 50).
-        ``allowed_parts``: (J,) or (B, J) bool, restricts the part argmax.
+        ``generator``: a ``torch.Generator`` on the model's device; the same seed gives the
+        same maps. ``allowed_parts``: (J,) or (B, J) bool, restricts the part argmax.
         ``stop_after``: skip the later stages ("contact" samples only the contact map;
         the unified ablation always samples all maps at once).
 

@@ -15,6 +15,11 @@ Two exact rewrites make the layers cheaper without changing what they compute:
   of each), so the widest gather moves ``w_0`` channels instead of ``C + 3``;
 * feature propagation applies its first linear layer to the coarse features before the
   inverse-distance interpolation (the weights sum to one, so the two commute).
+
+The interpolation is a block-diagonal sparse CSR matrix per level (3 weights per row),
+applied with a hand-written backward (its precomputed transpose). Grouping uses the K
+nearest points within the radius (ball query, nearest first). FPS runs once per cloud:
+deeper levels take prefixes of the first level's FPS order, which is what FPS would pick.
 """
 
 from __future__ import annotations

@@ -273,7 +273,12 @@ def train(
     info, dev = setup_distributed(device)
     tcfg = train_config or TrainConfig()
     mcfg = model_config
-    say = log or (lambda msg: None)
+    def say(msg: str) -> None:
+        if log is not None:
+            from tqdm.auto import tqdm
+
+            with tqdm.external_write_mode():  # keep an active progress bar intact
+                log(msg)
     ckdir = out / "checkpoints"
 
     start_step = 0

@@ -1,0 +1,30 @@
+"""Simulated grasp evaluation shared by every simulator backend (DESIGN.md §7).
+
+- :mod:`.base`: the :class:`Simulator` interface and the :class:`GraspSimulator` batch loop;
+- :mod:`.result`: :class:`GraspResult` (JSON-ready) and :func:`summarize`;
+- :mod:`.protocols`: ``lift`` (paper A.4) and ``six_directions`` (DexGraspNet), seeded;
+- :mod:`.squeeze`: the pre-grasp squeeze (5 mm selection, 2 mm push, one gradient step);
+- :mod:`.object_geometry`: mesh validation, distances, penetration and coverage;
+- :mod:`.parallel`: chunked and multi-process evaluation;
+- :mod:`.pinch`: reference box pinches for checking simulators.
+
+The backends are plugins: ``sapien`` (PhysX) and ``geometry`` (force closure), in
+``cmt_plugins.simulators``.
+"""
+
+from .base import DEFAULT_MAX_PENETRATION, GraspSimulator, Simulator
+from .protocols import PROTOCOL_NAMES, LiftProtocol, SixDirectionsProtocol, get_protocol, trial_rotations
+from .result import GraspResult, summarize
+
+__all__ = [
+    "DEFAULT_MAX_PENETRATION",
+    "GraspResult",
+    "GraspSimulator",
+    "LiftProtocol",
+    "PROTOCOL_NAMES",
+    "Simulator",
+    "SixDirectionsProtocol",
+    "get_protocol",
+    "summarize",
+    "trial_rotations",
+]

@@ -1,0 +1,132 @@
+"""Evaluation protocols shared by every simulator backend.
+
+Two protocols, both seeded and both run by every backend on the same trial set, so the
+verdicts of SAPIEN and of the geometry fallback can be compared trial by trial:
+
+``lift`` (the paper's appendix A.4, after GenDexGrasp)
+    Squeeze first (:mod:`cmt_core.sim.squeeze`: hand points within 5 mm of the object and
+    facing it are moved 2 mm towards it by one gradient step on the joints, which becomes
+    the joints' position target). Then gravity (9.8 m/s²) is switched on, the hand is raised
+    10 cm, and held for 60 steps (a step is 1/60 s, IsaacGym's default). A trial succeeds
+    when the object's displacement relative to the hand stays below 2 cm. There are 10
+    trials per grasp; in trial ``t`` the hand–object pair is rotated by a random rotation
+    ``R_t`` relative to gravity (the same ``R_t`` for every grasp of a batch, drawn from
+    ``seed``). The grasp's ``success_rate`` is the mean over trials (the paper's SR); its
+    boolean ``success`` is ``success_rate >= 0.5``.
+
+``six_directions`` (DexGraspNet's test)
+    The same squeeze, then with the hand held fixed, gravity along +x, −x, +y, −y, +z, −z
+    of the object frame in turn (6 trials), each held for 60 steps. Success when the object
+    stays within 2 cm in all six.
+
+Backends realise "gravity along g in the object frame" by rotating the pair with a rotation
+``R`` such that ``R g = (0, 0, −1)`` and keeping world gravity along −z
+(:func:`trial_rotations`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Union
+
+import numpy as np
+
+ProtocolName = Literal["lift", "six_directions"]
+PROTOCOL_NAMES: tuple[str, ...] = ("lift", "six_directions")
+
+GRAVITY = 9.8  #: m/s², the paper's value
+STEP_DT = 1.0 / 60.0  #: s, one protocol step (IsaacGym's default control rate)
+
+
+@dataclass(frozen=True)
+class LiftProtocol:
+    name: str = "lift"
+    trials: int = 10
+    squeeze_steps: int = 15  #: steps of closing onto the object before gravity is on
+    lift_height: float = 0.10  #: m the hand is raised
+    lift_steps: int = 30  #: steps the raise takes (0.5 s, 0.2 m/s)
+    hold_steps: int = 60  #: steps held after the raise
+    max_displacement: float = 0.02  #: m, object motion relative to the hand
+    success_fraction: float = 0.5  #: ``success`` when ``success_rate`` reaches this
+
+    def verdict(self, outcomes: list[bool]) -> bool:
+        return bool(outcomes) and float(np.mean(outcomes)) >= self.success_fraction
+
+
+@dataclass(frozen=True)
+class SixDirectionsProtocol:
+    name: str = "six_directions"
+    trials: int = 6  #: always six: ±x, ±y, ±z
+    squeeze_steps: int = 15
+    lift_height: float = 0.0  #: the hand stays fixed
+    lift_steps: int = 0
+    hold_steps: int = 60
+    max_displacement: float = 0.02
+
+    def verdict(self, outcomes: list[bool]) -> bool:
+        return len(outcomes) == 6 and all(outcomes)
+
+
+Protocol = Union[LiftProtocol, SixDirectionsProtocol]
+
+#: gravity directions of ``six_directions`` in the object frame, in trial order
+SIX_DIRECTIONS = np.array(
+    [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64
+)
+
+
+def get_protocol(name: str, trials: int | None = None) -> Protocol:
+    """The protocol called ``name``, with ``trials`` overriding lift's 10 trials.
+
+    ``six_directions`` always has six trials; asking for another number is an error.
+    """
+    if name == "lift":
+        if trials is None:
+            return LiftProtocol()
+        if int(trials) < 1:
+            raise ValueError(f"lift needs at least one trial, got trials={trials}")
+        return LiftProtocol(trials=int(trials))
+    if name == "six_directions":
+        if trials not in (None, 6):
+            raise ValueError(
+                f"six_directions always runs 6 trials (gravity along ±x, ±y, ±z); got trials={trials}. "
+                "Leave trials unset, or use protocol='lift' for a chosen number of trials."
+            )
+        return SixDirectionsProtocol()
+    raise ValueError(f"unknown protocol {name!r}; choose one of {', '.join(PROTOCOL_NAMES)}")
+
+
+def rotation_taking(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, 3) the smallest rotation with ``R a = b`` (unit vectors)."""
+    a = np.asarray(a, dtype=np.float64) / np.linalg.norm(a)
+    b = np.asarray(b, dtype=np.float64) / np.linalg.norm(b)
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -1 + 1e-9:  # opposite: half turn about any axis orthogonal to a
+        axis = np.cross(a, [1.0, 0, 0])
+        if np.linalg.norm(axis) < 1e-6:
+            axis = np.cross(a, [0, 1.0, 0])
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k / (1 + c)
+
+
+def trial_rotations(protocol: Protocol, seed: int = 0) -> np.ndarray:
+    """(T, 3, 3) rotations from the object frame to the world frame (gravity along world −z).
+
+    ``lift``: uniformly random rotations drawn from ``seed`` (the first trial is random too).
+    ``six_directions``: ``R_t`` takes the t-th direction of :data:`SIX_DIRECTIONS` to −z.
+    """
+    if protocol.name == "lift":
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.random(protocol.trials, random_state=np.random.default_rng(seed)).as_matrix()
+    down = np.array([0.0, 0.0, -1.0])
+    return np.stack([rotation_taking(d, down) for d in SIX_DIRECTIONS])
+
+
+def gravity_directions(protocol: Protocol, seed: int = 0) -> np.ndarray:
+    """(T, 3) unit gravity direction of each trial in the object frame (``R_tᵀ (0, 0, −1)``)."""
+    R = trial_rotations(protocol, seed)
+    return np.einsum("tji,j->ti", R, np.array([0.0, 0.0, -1.0]))

@@ -1,0 +1,161 @@
+"""The geometry backend: static force closure with friction cones, no physics engine.
+
+For each trial of a protocol (:mod:`cmt_core.sim.protocols`) the backend asks whether the
+hand's contacts could hold the object against gravity along that trial's direction ``g``
+(object frame), by one linear program (``scipy.optimize.linprog``, HiGHS):
+
+- **contacts**: hand surface samples whose signed distance to the object is at most
+  ``contact_distance`` (2 mm: the squeeze's push, so exactly the points the physics backend
+  presses into contact; points inside the object count too) and whose outward normal faces
+  the object (``n_hand · n_obj < 0``). On perturbed box pinches (six_directions, grasps
+  within the penetration limit) 2 mm agreed with SAPIEN on 95 % / 80 % / 91 % of grasps
+  (ShadowHand / gripper3 / Inspire), 3 mm on 92 % / 87 % / 86 %, 1 mm on 89 % / 77 % / 91 %. Each contact acts at the closest object point
+  ``c_i`` with the object's outward normal ``n_i`` there. Contacts are thinned to one per
+  ``cluster_size`` (3 mm) voxel and at most ``max_contacts`` (64) by farthest-point sampling.
+- **friction**: Coulomb cone of coefficient ``friction`` (μ = 0.5), linearised as an
+  inscribed pyramid of ``cone_edges`` (8) edges ``e_ik = −n_i + μ(cos φ_k t1 + sin φ_k t2)``;
+  a contact force is ``f_i = Σ_k λ_ik e_ik`` with ``λ ≥ 0`` and normal part ``Σ_k λ_ik``.
+- **balance**: ``Σ f_i + m G g = 0`` and ``Σ (c_i − x_com) × f_i = 0`` (torques about the
+  centre of mass; rows scaled by the object size), with ``m = volume × density``
+  (density 500 kg/m³, G = 9.8 m/s²).
+- **bounded forces**: minimise the total normal force ``Σ λ``; the trial holds when the LP
+  is feasible and that minimum is at most ``max_total_force`` (10 N, a few newtons per
+  finger, what the SAPIEN backend's drives press with after the 2 mm squeeze).
+
+A trial counts as held only when, in addition, the grasp's penetration is at most
+``max_penetration`` (5 mm). The lift's raise is quasi-static here (its acceleration is not
+modelled), and there is no motion, so per-trial displacements are ``None``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from cmt_core.sim.base import DEFAULT_MAX_PENETRATION, GraspSimulator
+from cmt_core.sim.protocols import GRAVITY, gravity_directions
+from cmt_core.sim.result import GraspResult
+
+
+@dataclass(frozen=True)
+class GeometryConfig:
+    friction: float = 0.5  #: Coulomb coefficient μ
+    cone_edges: int = 8  #: edges of the friction pyramid
+    contact_distance: float = 0.002  #: m, hand points this close (or inside) are contacts
+    cluster_size: float = 0.003  #: m, voxel size for thinning contacts
+    max_contacts: int = 64
+    max_total_force: float = 10.0  #: N, bound on the total normal force
+    max_penetration: float = DEFAULT_MAX_PENETRATION  #: m
+    density: float = 500.0  #: kg/m³
+
+
+class GeometrySimulator(GraspSimulator):
+    """Force-closure verdicts from contacts, friction cones and one LP per gravity direction."""
+
+    name = "geometry"
+
+    def __init__(self, config: GeometryConfig | None = None, **overrides):
+        from dataclasses import replace
+
+        cfg = replace(config or GeometryConfig(), **overrides)
+        super().__init__(max_penetration=cfg.max_penetration, density=cfg.density)
+        self.config = cfg
+
+    def prepare_object(self, geometry):
+        return None
+
+    # ------------------------------------------------------------------ one grasp
+    def evaluate_grasp(self, hand, pose, geometry, prepared, protocol, seed) -> GraspResult:
+        cfg = self.config
+        with torch.no_grad():
+            state = hand.forward(pose)
+        pts = state.surface_points[0].double().cpu().numpy()
+        nrm = state.surface_normals[0].double().cpu().numpy()
+        q = geometry.query(pts, max_distance=max(0.01, cfg.contact_distance))
+        measures = geometry.measure(hand, state, 0, hand_query=q)
+
+        close = np.isfinite(q.distance) & (q.distance <= cfg.contact_distance)
+        facing = np.einsum("ij,ij->i", nrm, np.nan_to_num(q.normal)) < 0
+        idx = np.nonzero(close & facing)[0]
+        idx = _thin(q.closest[idx], idx, cfg.cluster_size, cfg.max_contacts)
+        parts = sorted({int(p) for p in hand.surface_parts[torch.as_tensor(idx, dtype=torch.long)].tolist()}) if idx.size else []
+
+        gdirs = gravity_directions(protocol, seed)
+        held, forces = [], []
+        for g in gdirs:
+            ok, total = self._holds(q.closest[idx], q.normal[idx], geometry, g)
+            held.append(ok)
+            forces.append(total)
+        return self.finish(
+            outcomes=held,
+            displacements=[None] * len(held),
+            measures=measures,
+            contacts=len(parts),
+            protocol=protocol,
+            seed=seed,
+            extras={
+                "contact_points": int(idx.size),
+                "contact_parts": parts,
+                "min_total_normal_force": forces,  # N per trial; None where infeasible
+                "object_mass": geometry.mass,
+                "gravity_directions": gdirs.tolist(),
+            },
+        )
+
+    def _holds(self, points: np.ndarray, normals: np.ndarray, geometry, g: np.ndarray) -> tuple[bool, float | None]:
+        """Can bounded contact forces at ``points`` balance the weight along ``g``?"""
+        from scipy.optimize import linprog
+
+        cfg = self.config
+        K = points.shape[0]
+        if K == 0:
+            return False, None
+        E = cfg.cone_edges
+        phi = 2 * np.pi * np.arange(E) / E
+        t1, t2 = _tangents(normals)
+        # edges (K, E, 3): push into the object plus friction in the tangent plane
+        edges = -normals[:, None, :] + cfg.friction * (
+            np.cos(phi)[None, :, None] * t1[:, None, :] + np.sin(phi)[None, :, None] * t2[:, None, :]
+        )
+        lever = points - geometry.centre_of_mass  # (K, 3)
+        torques = np.cross(lever[:, None, :], edges)  # (K, E, 3)
+        length = max(geometry.scale, 1e-3)
+        A = np.concatenate([edges.reshape(-1, 3).T, torques.reshape(-1, 3).T / length], axis=0)  # (6, K E)
+        weight = geometry.mass * GRAVITY
+        b = np.concatenate([-weight * np.asarray(g, dtype=np.float64), np.zeros(3)])
+        # solve in units of the weight (well scaled whatever the mass)
+        res = linprog(np.ones(K * E), A_eq=A, b_eq=b / weight, bounds=(0, None), method="highs")
+        if res.status != 0:
+            return False, None
+        total = float(res.fun) * weight
+        return total <= cfg.max_total_force, total
+
+
+def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents (K, 3) orthogonal to each unit normal."""
+    ref = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(n, ref)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return t1, t2
+
+
+def _thin(points: np.ndarray, idx: np.ndarray, voxel: float, cap: int) -> np.ndarray:
+    """Keep the first index per ``voxel`` cell, then at most ``cap`` by farthest-point sampling."""
+    if idx.size == 0:
+        return idx
+    keys = np.floor(points / voxel).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    first = np.sort(first)
+    idx, points = idx[first], points[first]
+    if idx.size <= cap:
+        return idx
+    chosen = [0]
+    d = np.linalg.norm(points - points[0], axis=1)
+    for _ in range(cap - 1):
+        j = int(np.argmax(d))
+        chosen.append(j)
+        d = np.minimum(d, np.linalg.norm(points - points[j], axis=1))
+    return idx[np.sort(chosen)]

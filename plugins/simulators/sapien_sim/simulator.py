@@ -1,0 +1,390 @@
+"""The SAPIEN backend: PhysX on the CPU, one fresh scene per trial.
+
+Per grasp: the lift squeeze (:mod:`cmt_core.sim.squeeze`) gives the joints' position
+targets. Per trial ``t`` of the protocol (:mod:`cmt_core.sim.protocols`), a new scene
+(``sapien.Scene([PhysxCpuSystem()])``, no render system, gravity (0, 0, −9.8)) holds
+
+- the hand, from its URDF mounted on a virtual 6-DoF arm (:mod:`.mounting`) whose fixed
+  base sits at the grasp's root pose rotated by ``R_t``; every joint is PD-driven (force
+  mode), hand joints matched **by name** to the hand model's full joint dict (mimic joints
+  are real driven joints here); gravity is off for the hand links (the arm stands in for a
+  gravity-compensated robot) and all hand links share one collision ignore-group, so the
+  hand never collides with itself;
+- the object, a dynamic body made of convex parts (:mod:`.decomposition`), placed at ``R_t``
+  with uniform density and the friction below.
+
+Timeline (one protocol step = 1/60 s = ``substeps`` physics steps of ``timestep``):
+``squeeze_steps`` with gravity off for the object (the fingers close on their squeezed
+targets), then gravity on; ``lift`` raises the arm's target linearly by 10 cm over
+``lift_steps`` and holds ``hold_steps``; ``six_directions`` holds ``hold_steps`` with the
+hand fixed. The displacement is the motion of the object's origin in the hand root's frame
+between the start and the end of the trial. A trial stops early once that motion exceeds
+``LOST_DISTANCE`` (10 cm: the object has fallen; its displacement is then the one at that
+moment, and the trial fails).
+
+Constants (:class:`SapienConfig`), and why:
+
+- friction μ = 0.5 (static = dynamic), restitution 0: the same μ as the geometry backend,
+  a rubber-on-plastic value; density 500 kg/m³ (a 3.5 cm box weighs 21 g).
+- hand joints: stiffness 100 N·m/rad, damping 2 N·m·s/rad, force limit 10 N·m (prismatic
+  hand joints 1000 N/m, 10 N·s/m). With the 2 mm squeeze this presses each fingertip on the
+  3.5 cm test box with about 1 N (measured: ShadowHand and gripper3 pinches, 0.8–1.1 N); at
+  10 N·m/rad the same pinches pressed with 0.3 N and let the box slip in some directions.
+- virtual arm: 2·10⁴ N/m and 2·10² N·s/m (prismatic), 2·10³ N·m/rad and 20 N·m·s/rad (revolute),
+  stiff enough that a hand under a 0.5 kg load sags well under a millimetre.
+- timestep 1/240 s (4 substeps per protocol step), 20 position / 2 velocity solver
+  iterations: on 31 perturbed gripper3 pinches × 3 lift trials these verdicts agreed with
+  1/480 s or 40 iterations on 98 % of trials, while 1/120 s or 10 iterations agreed on only
+  81–90 % (and held less often). Contact offset 2 mm, rest offset 0, object depenetration
+  speed capped at 0.1 m/s so a slightly penetrating start is resolved gently.
+
+A grasp whose penetration exceeds ``max_penetration`` fails every trial anyway; unless
+``simulate_penetrating`` is set it is not simulated (its displacements are ``None``).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cmt_core.sim.base import DEFAULT_MAX_PENETRATION, GraspSimulator
+from cmt_core.sim.protocols import GRAVITY, STEP_DT, trial_rotations
+from cmt_core.sim.result import GraspResult
+from cmt_core.sim.squeeze import squeeze_joints
+
+from .decomposition import DecompositionSettings, convex_parts
+from .mounting import PRISMATIC, REVOLUTE, VIRTUAL_JOINTS, mounted_urdf
+
+LOST_DISTANCE = 0.10  #: m; a trial stops early once the object is this far from its start in the hand
+HAND_GROUPS = [1, 1, 1, 0]  #: hand links: one shared ignore bit (g2) → no self-collision
+OBJECT_GROUPS = [1, 1, 0, 0]
+
+
+@dataclass(frozen=True)
+class SapienConfig:
+    friction: float = 0.5
+    restitution: float = 0.0
+    density: float = 500.0  #: kg/m³
+    joint_stiffness: float = 100.0  #: N·m/rad
+    joint_damping: float = 2.0
+    joint_force_limit: float = 10.0
+    prismatic_joint_stiffness: float = 1000.0  #: N/m, hand joints that slide
+    prismatic_joint_damping: float = 10.0
+    arm_stiffness: float = 2e4  #: N/m, virtual prismatic joints
+    arm_damping: float = 2e2
+    arm_rot_stiffness: float = 2e3  #: N·m/rad, virtual revolute joints
+    arm_rot_damping: float = 20.0
+    arm_force_limit: float = 1e4
+    timestep: float = 1.0 / 240.0  #: s, physics step
+    solver_position_iterations: int = 20
+    solver_velocity_iterations: int = 2
+    contact_offset: float = 0.002  #: m
+    rest_offset: float = 0.0
+    max_depenetration_velocity: float = 0.1  #: m/s, object
+    max_penetration: float = DEFAULT_MAX_PENETRATION  #: m
+    simulate_penetrating: bool = False  #: also run physics for grasps that fail on penetration
+    decomposition: DecompositionSettings = field(default_factory=DecompositionSettings)
+
+    @property
+    def substeps(self) -> int:
+        return max(1, int(round(STEP_DT / self.timestep)))
+
+
+class SapienSimulator(GraspSimulator):
+    """Physics verdicts in SAPIEN 3 (PhysX 5, CPU)."""
+
+    name = "sapien"
+
+    def __init__(self, config: SapienConfig | None = None, **overrides):
+        cfg = replace(config or SapienConfig(), **overrides)
+        super().__init__(max_penetration=cfg.max_penetration, density=cfg.density)
+        self.config = cfg
+        self._mounts: dict[str, tuple[Path, str]] = {}
+        self._builders: dict[str, object] = {}
+
+    # ------------------------------------------------------------------ set-up
+    def prepare_object(self, geometry):
+        return [np.asarray(p, dtype=np.float32) for p in convex_parts(geometry, self.config.decomposition)]
+
+    def mount(self, hand) -> tuple[Path, str]:
+        """(mounted URDF, root link) of ``hand``, exporting a URDF when the hand has none."""
+        urdf = hand.urdf_path()
+        if urdf is None:
+            export = getattr(hand, "export_urdf", None)
+            if export is None:
+                raise RuntimeError(
+                    f"hand {hand.name!r} has no URDF (urdf_path() is None) and no export_urdf(dir); "
+                    "it cannot be simulated in SAPIEN (use --simulator geometry)"
+                )
+            key = f"export:{hand.name}:{id(hand)}"
+            if key not in self._mounts:
+                out = Path(tempfile.mkdtemp(prefix=f"cmt_{hand.name}_urdf_"))
+                got = export(out)
+                path = Path(got) if got is not None else None
+                if path is None or path.is_dir():
+                    found = sorted((path or out).glob("*.urdf"))
+                    if not found:
+                        raise RuntimeError(f"{hand.name}.export_urdf({out}) wrote no .urdf file")
+                    path = found[0]
+                self._mounts[key] = _mounted(path)
+            return self._mounts[key]
+        if urdf not in self._mounts:
+            self._mounts[urdf] = _mounted(urdf)
+        return self._mounts[urdf]
+
+    # ------------------------------------------------------------------ one grasp
+    def evaluate_grasp(self, hand, pose, geometry, parts, protocol, seed) -> GraspResult:
+        mount, root = self.mount(hand)
+        with torch.no_grad():
+            state = hand.forward(pose)
+        measures = geometry.measure(hand, state, 0)
+        sq = squeeze_joints(hand, pose, geometry)
+        start = urdf_joint_targets(hand, pose[0, 9:])
+        target = urdf_joint_targets(hand, sq.joints[0])
+        T_hand = hand.root_transform(pose)[0].detach().double().cpu().numpy()
+        held, disp, max_disp, contacts = [], [], [], []
+        rotations = trial_rotations(protocol, seed)
+        if measures["penetration"] > self.max_penetration and not self.config.simulate_penetrating:
+            # every trial fails on penetration alone: do not spend physics on it
+            n = len(rotations)
+            return self.finish(
+                outcomes=[False] * n, displacements=[None] * n, measures=measures, contacts=0,
+                protocol=protocol, seed=seed, extras={"skipped": "penetration above max_penetration; not simulated"},
+            )
+        for R in rotations:
+            out = self._trial(mount, root, start, target, parts, R, T_hand, protocol)
+            held.append(not out["lost"] and out["displacement"] < protocol.max_displacement)
+            disp.append(out["displacement"])
+            max_disp.append(out["max_displacement"])
+            contacts.append(out["contacts"])
+        return self.finish(
+            outcomes=held,
+            displacements=disp,
+            measures=measures,
+            contacts=int(round(float(np.median(contacts)))) if contacts else 0,
+            protocol=protocol,
+            seed=seed,
+            extras={
+                "max_displacements": max_disp,
+                "contacts_per_trial": contacts,
+                "squeeze_points": sq.selected[0],
+                "squeeze_motion": sq.mean_motion[0],
+                "convex_parts": len(parts),
+                "object_mass": geometry.mass,
+            },
+        )
+
+    # ------------------------------------------------------------------ one trial
+    def _trial(self, mount, root, start, target, parts, R, T_hand, protocol) -> dict:
+        return self._run(self.build_scene(mount, root, start, target, parts, R, T_hand), protocol)
+
+    def build_scene(self, mount, root, start, target, parts, R, T_hand) -> "TrialScene":
+        """A fresh scene: hand at joint values ``start`` driven to ``target`` (both by name),
+        root at ``R @ T_hand``, object (convex ``parts``) at ``R``; nothing stepped yet."""
+        import sapien
+
+        cfg = self.config
+        sapien.physx.set_scene_config(
+            gravity=np.array([0.0, 0.0, -GRAVITY], dtype=np.float32),
+            bounce_threshold=2.0,
+            enable_pcm=True,
+            enable_tgs=True,
+            enable_ccd=False,
+            enable_enhanced_determinism=True,
+            enable_friction_every_iteration=True,
+            cpu_workers=0,
+        )
+        sapien.physx.set_body_config(
+            solver_position_iterations=cfg.solver_position_iterations,
+            solver_velocity_iterations=cfg.solver_velocity_iterations,
+            sleep_threshold=1e-5,
+        )
+        sapien.physx.set_shape_config(contact_offset=cfg.contact_offset, rest_offset=cfg.rest_offset)
+        scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
+        scene.set_timestep(cfg.timestep)
+        material = sapien.physx.PhysxMaterial(cfg.friction, cfg.friction, cfg.restitution)
+
+        builder = self._builders.get(str(mount))
+        if builder is None:  # parse the URDF once; the builder makes fresh links per scene
+            loader = scene.create_urdf_loader()
+            loader.fix_root_link = True
+            loader.set_material(cfg.friction, cfg.friction, cfg.restitution)
+            builder = loader.load_file_as_articulation_builder(str(mount))
+            self._builders[str(mount)] = builder
+        builder.set_scene(scene)
+        art = builder.build(fix_root_link=True, build_mimic_joints=False)
+        W = np.eye(4)
+        W[:3, :3] = R
+        base = W @ T_hand  # world pose of the mount base = of the hand root at the start
+        art.set_root_pose(sapien.Pose(base.astype(np.float32)))
+        art.set_solver_position_iterations(cfg.solver_position_iterations)
+        art.set_solver_velocity_iterations(cfg.solver_velocity_iterations)
+        hand_links = []
+        for link in art.get_links():
+            link.disable_gravity = True
+            for shape in link.get_collision_shapes():
+                shape.set_collision_groups(HAND_GROUPS)
+                shape.set_physical_material(material)
+            if not link.name.startswith("cmt_mount_"):
+                hand_links.append(link)
+        joints = art.get_active_joints()
+        names = [j.name for j in joints]
+        missing = [n for n in names if n not in VIRTUAL_JOINTS and n not in start]
+        if missing:
+            raise RuntimeError(f"URDF joints {missing} get no value from the hand model's joint dict")
+        qpos = np.array([0.0 if n in VIRTUAL_JOINTS else start[n] for n in names], dtype=np.float32)
+        art.set_qpos(qpos)
+        art.set_qvel(np.zeros_like(qpos))
+        for j, n in zip(joints, names):
+            if n in PRISMATIC:
+                j.set_drive_properties(cfg.arm_stiffness, cfg.arm_damping, cfg.arm_force_limit, "force")
+                j.set_drive_target(0.0)
+            elif n in REVOLUTE:
+                j.set_drive_properties(cfg.arm_rot_stiffness, cfg.arm_rot_damping, cfg.arm_force_limit, "force")
+                j.set_drive_target(0.0)
+            else:
+                if j.type == "prismatic":
+                    j.set_drive_properties(cfg.prismatic_joint_stiffness, cfg.prismatic_joint_damping, cfg.joint_force_limit, "force")
+                else:
+                    j.set_drive_properties(cfg.joint_stiffness, cfg.joint_damping, cfg.joint_force_limit, "force")
+                j.set_drive_target(float(target[n]))
+            j.set_drive_velocity_target(0.0)
+        prismatic = [joints[names.index(n)] for n in PRISMATIC]
+
+        body = sapien.physx.PhysxRigidDynamicComponent()
+        for verts in parts:
+            shape = sapien.physx.PhysxCollisionShapeConvexMesh(verts, np.ones(3, dtype=np.float32), material)
+            shape.set_density(cfg.density)
+            shape.set_collision_groups(OBJECT_GROUPS)
+            body.attach(shape)
+        body.set_max_depenetration_velocity(cfg.max_depenetration_velocity)
+        body.disable_gravity = True
+        entity = sapien.Entity()
+        entity.name = "object"
+        entity.add_component(body)
+        entity.set_pose(sapien.Pose(W.astype(np.float32)))
+        scene.add_entity(entity)
+
+        return TrialScene(scene, art, body, entity, art.find_link_by_name(root), hand_links, prismatic, base)
+
+    def _run(self, ts: "TrialScene", protocol) -> dict:
+        cfg = self.config
+        scene, body, entity, hand_root, prismatic, base = ts.scene, ts.body, ts.entity, ts.hand_root, ts.prismatic, ts.base
+        link_names = {l.entity.name for l in ts.hand_links}
+
+        def relative() -> np.ndarray:
+            """Object origin in the hand root's frame."""
+            h = hand_root.entity_pose.to_transformation_matrix()
+            o = entity.pose.to_transformation_matrix()
+            return h[:3, :3].T @ (o[:3, 3] - h[:3, 3])
+
+        # the timeline: (steps, called before each step) per phase; gravity on after the squeeze
+        up = base[:3, :3].T @ np.array([0.0, 0.0, protocol.lift_height])  # world +z in the base frame
+
+        def raise_arm(s: int) -> None:
+            f = (s + 1) / protocol.lift_steps
+            for j, v in zip(prismatic, up * f):
+                j.set_drive_target(float(v))
+
+        phases = [("squeeze", protocol.squeeze_steps, None)]
+        if protocol.lift_steps:
+            phases.append(("lift", protocol.lift_steps, raise_arm))
+        phases.append(("hold", protocol.hold_steps, None))
+
+        rel0 = relative()
+        worst, contacts, lost = 0.0, 0, False
+        for phase, steps, on_step in phases:
+            if phase != "squeeze":
+                body.disable_gravity = False
+                body.wake_up()
+            for s in range(steps):
+                if on_step is not None:
+                    on_step(s)
+                for _ in range(cfg.substeps):
+                    scene.step()
+                d = float(np.linalg.norm(relative() - rel0))
+                worst = max(worst, d) if np.isfinite(d) else float("inf")
+                if worst > LOST_DISTANCE:  # fallen (or diverged): the trial is decided
+                    lost = True
+                    break
+            if phase == "squeeze":
+                contacts = _touching_links(scene, link_names)
+            if lost:
+                break
+        final = float(np.linalg.norm(relative() - rel0))
+        return {
+            "displacement": final if np.isfinite(final) else float("inf"),
+            "max_displacement": worst,
+            "contacts": contacts,
+            "lost": lost,
+        }
+
+
+@dataclass
+class TrialScene:
+    """Handles of one trial's scene (see :meth:`SapienSimulator.build_scene`)."""
+
+    scene: object
+    articulation: object
+    body: object  #: the object's PhysxRigidDynamicComponent
+    entity: object  #: the object's entity
+    hand_root: object  #: the hand's root link
+    hand_links: list  #: every hand link (not the virtual arm's)
+    prismatic: list  #: the arm's x, y, z joints
+    base: np.ndarray  #: (4, 4) world pose of the arm's base
+
+
+def _touching_links(scene, link_names: set[str]) -> int:
+    """Number of hand links in contact with the object (a contact point with impulse or
+    within 0.5 mm)."""
+    touching = set()
+    for c in scene.get_contacts():
+        a, b = (x.entity.name if x.entity is not None else "" for x in c.bodies)
+        if a == "object":
+            other = b
+        elif b == "object":
+            other = a
+        else:
+            continue
+        if other not in link_names:
+            continue
+        if any(np.linalg.norm(p.impulse) > 0 or p.separation < 5e-4 for p in c.points):
+            touching.add(other)
+    return len(touching)
+
+
+def _mounted(path) -> tuple[Path, str]:
+    for attempt in range(3):  # parallel workers may race on the shared URDF cache
+        try:
+            return mounted_urdf(path)
+        except FileNotFoundError:
+            if attempt == 2:
+                raise
+    raise AssertionError("unreachable")
+
+
+def urdf_joint_targets(hand, joints: torch.Tensor) -> dict[str, float]:
+    """Every URDF joint's value by name for (D,) joint values of ``hand``.
+
+    URDF hands: ``full_joint_dict`` (mimic joints included). Hands whose simulated URDF is
+    exported with other joints (MANO's three Euler joints per axis-angle joint) provide
+    ``urdf_joint_targets`` (or ``axis_angle_to_euler_targets``): (1, D) → {name: (1,) value}.
+    Otherwise the joints' own names.
+    """
+    joints = joints.detach()
+    if hasattr(hand, "full_joint_dict"):
+        return dict(hand.full_joint_dict(joints))
+    for method in ("urdf_joint_targets", "axis_angle_to_euler_targets"):
+        convert = getattr(hand, method, None)
+        if convert is None:
+            continue
+        out = convert(joints[None])
+        if not isinstance(out, dict):
+            raise TypeError(f"{hand.name}.{method} returned {type(out).__name__}, expected a dict of joint values")
+        return {str(k): float(torch.as_tensor(v).reshape(-1)[0]) for k, v in out.items()}
+    return hand.joints_to_dict(joints)
