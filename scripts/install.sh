@@ -20,7 +20,7 @@ if "$PY" -c "import torch" 2>/dev/null; then
 elif command -v nvidia-smi >/dev/null 2>&1 && nvidia-smi -L >/dev/null 2>&1; then
   echo "cmt: NVIDIA GPU found, installing torch==$TORCH_VERSION (CUDA build)"
   "$PY" -m pip install "torch==$TORCH_VERSION"
-elif "$PY" - "$CPU_INDEX" <<'PYEOF' 2>/dev/null
+elif timeout 10 "$PY" - "$CPU_INDEX" <<'PYEOF' 2>/dev/null
 import sys, urllib.request
 urllib.request.urlopen(sys.argv[1] + "/torch/", timeout=5)
 PYEOF
