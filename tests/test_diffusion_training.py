@@ -54,7 +54,7 @@ def test_overfit_one_pair_reproduces_its_contact_map(tmp_path):
     result = train(
         data, tmp_path / "run", model_config=TINY, val_data=data, progress=False,
         train_config=TrainConfig(
-            lr=4e-3, batch_size=8, max_steps=200, val_every=200, val_at_start=True,
+            lr=4e-3, batch_size=4, max_steps=200, val_every=200, val_at_start=True,
             val_sampler_steps=20, checkpoint_every=200, log_every=50,
         ),
     )
@@ -172,3 +172,16 @@ def test_torchrun_two_gloo_processes_complete_a_step(tmp_path):
     ck = load_checkpoint(out)
     assert ck.step == 1
     assert ck.training_state()["world_size"] == 2
+
+
+def test_run_config_reads_toml(tmp_path):
+    from cmt_core.diffusion.training import load_run_config
+
+    path = tmp_path / "run.toml"
+    path.write_text('[model]\npreset = "paper"\nnum_points = 4096\n[model.ablation]\nuse_text = false\n[train]\nbatch_size = 56\n')
+    model, tcfg = load_run_config(path)
+    assert model.num_points == 4096 and model.backbone == ModelConfig.paper().backbone
+    assert not model.ablation.use_text and tcfg.batch_size == 56 and tcfg.lr == 2e-4
+    path.write_text("[modle]\n")
+    with pytest.raises(ValueError, match="unknown tables"):
+        load_run_config(path)

@@ -37,6 +37,7 @@ the same epoch gives the same samples, which makes resumed training reproducible
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -160,7 +161,7 @@ def write_map_pair(
     *,
     template_object: str = "",
 ) -> Path:
-    """Write one pair as ``.npz`` in the documented layout (no pickles).
+    """Write one pair as ``.npz`` in the documented layout (no pickles), atomically.
 
     ``texts``: all descriptions of the task (default: ``[sample["task_text"]]``).
     """
@@ -177,8 +178,10 @@ def write_map_pair(
     arrays["template_object"] = np.asarray(template_object, dtype=np.str_)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "wb") as fh:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # not *.npz: never globbed
+    with open(tmp, "wb") as fh:
         np.savez(fh, **arrays)
+    os.replace(tmp, path)
     return path
 
 
@@ -277,7 +280,8 @@ class MapPairDataset(_PairSource):
                 if missing:
                     raise MapPairError(
                         f"{str(path)!r}: missing keys {missing}; a map pair file has "
-                        f"{list(ARRAY_KEYS) + [TEXT_KEY]}"
+                        f"{list(ARRAY_KEYS) + [TEXT_KEY]}. Point the reader at the folder of "
+                        "map pairs only (for a `cmt data build` folder: DIR/pairs)"
                     )
                 arrays = {k: z[k] for k in ARRAY_KEYS}
                 texts = [str(t) for t in np.atleast_1d(z[TEXT_KEY])]
