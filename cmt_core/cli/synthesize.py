@@ -1,0 +1,154 @@
+"""``cmt synthesize``: analytical grasps of any hand on a mesh, optionally for a task.
+
+The grasps come from the DexGraspNet-style energy of :mod:`cmt_core.synthesis` and are kept
+only when the simulator accepts them (the registry's default unless ``--simulator``).
+A task needs part labels: a sidecar JSON next to the mesh (see
+:mod:`cmt_core.data.user_meshes`; generated instances saved by ``cmt data build`` have one).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from ._common import add_parser, print_json
+
+
+def register(sub) -> None:
+    p = add_parser(
+        sub,
+        "synthesize",
+        "analytical grasps (force closure + penetration + task parts) validated in a simulator",
+        "cmt synthesize --hand shadowhand --object mug.ply --task 'hold the mug by its handle' --num 8 --out mug_grasps.json\n"
+        "  cmt synthesize --hand mano --object ycb/025_mug/nontextured.stl --num 4 --out mug.json --simulator geometry",
+    )
+    p.add_argument("--hand", required=True, help="registered hand (see `cmt hands`)")
+    p.add_argument("--object", required=True, metavar="MESH", help="object mesh in metres (obj, stl, ply, ...)")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--task", metavar="TEXT", help="task text or name of the object's category (needs part labels)")
+    what.add_argument("--parts", nargs="+", metavar="PART", help="object parts the hand may touch (needs part labels)")
+    p.add_argument("--category", help="object category (default: from the label sidecar, else the mesh's folder)")
+    p.add_argument("--approach", help="side the hand comes from: +x, -x, +y, -y, +z, -z (default: the task's)")
+    p.add_argument("--num", type=int, default=8, help="grasps to keep (default 8)")
+    p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (JSON, DESIGN §8)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, help="optimisation steps per round (default 200)")
+    p.add_argument("--restarts", type=int, help="grasps optimised per round (default 32)")
+    p.add_argument("--rounds", type=int, help="rounds at most (default 3)")
+    p.add_argument("--points", type=int, default=2048, help="object surface points (default 2048)")
+    p.add_argument("--scale", type=float, default=1.0, help="multiply the mesh coordinates (0.001 for millimetres)")
+    p.add_argument("--simulator", help="simulator name, or 'none' to keep grasps on the geometric filters alone")
+    p.add_argument("--trials", type=int, help="simulator trials per grasp (lift protocol default: 10)")
+    p.add_argument("--protocol", default="lift", choices=["lift", "six_directions"])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch CPU threads (default 1: the batches are small, and on a shared 2-core machine "
+                        "2 threads ran a tiny build 6x slower than 1; shard across processes instead)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..data.user_meshes import load_user_object
+    from ..errors import MeshError
+    from ..objects.cloud import ObjectCloud
+    from ..plugins import build_registry
+    from ..synthesis import GraspSynthesis, SynthesisConfig, TaskRegion
+    from ..synthesis.errors import SynthesisError
+
+    import torch
+
+    torch.set_num_threads(max(1, args.threads))
+    if args.num < 1:
+        raise SynthesisError(f"--num must be at least 1, got {args.num}")
+    registry = build_registry()
+    if (args.simulator or "").lower() != "none" and not registry.simulator_names():
+        raise SynthesisError(
+            "no simulator is registered, so grasps cannot be validated; install one (pip install 'cmt[sim]', "
+            "see `cmt simulators`) or pass --simulator none to keep grasps on the geometric filters alone"
+        )
+    hand = registry.load_hand(args.hand, device=args.device)  # UnknownHandError lists the registered ones
+    user = load_user_object(args.object, category=args.category, scale=args.scale)
+    mesh = user.load_mesh()  # units checked here (MeshError names the scale to pass)
+    obj = ObjectCloud.from_mesh(mesh, args.points, seed=0, source=str(user.path))
+    task = None
+    parts = None
+    approach = args.approach
+    if args.task or args.parts:
+        if not user.labelled:
+            raise MeshError(
+                f"{user.path} has no part labels, so a task or --parts cannot be used; add a label sidecar "
+                f"({user.path.with_suffix('.json').name}, see `cmt data build --help`) or drop --task/--parts "
+                "for task-free grasps"
+            )
+        present = {user.part_names[i] for i in set(user.face_labels.tolist())}
+        if args.task:
+            task = _find_task(args.task, user)
+            if not task.applies_to(present):
+                raise SynthesisError(
+                    f"task {task.key!r} touches parts {list(task.parts)} but {user.path.name} has only "
+                    f"{sorted(present)}; choose a task whose parts the object has"
+                )
+            parts = list(task.parts)
+            approach = approach or task.approach
+        else:
+            missing = [q for q in args.parts if q not in present]
+            if missing:
+                raise SynthesisError(f"{user.path.name} has no part(s) {missing}; its parts are {sorted(present)}")
+            parts = list(args.parts)
+    region = None
+    cfg = SynthesisConfig(progress=not args.no_progress, protocol=args.protocol, trials=args.trials)
+    changes = {k: v for k, v in (("steps", args.steps), ("restarts", args.restarts), ("max_rounds", args.rounds)) if v is not None}
+    cfg = cfg.with_(**changes)
+    if parts is not None or approach is not None:
+        lm = user.labelled_mesh()
+        region = TaskRegion.from_labelled_mesh(lm, parts, approach=approach, n=cfg.region_points, seed=0)
+    simulator = None
+    if (args.simulator or "").lower() != "none":
+        simulator = registry.load_simulator(args.simulator)
+    synth = GraspSynthesis(hand, obj, region, cfg, simulator=simulator)
+    result = synth.run(args.num, seed=args.seed)
+    summary = result.summary()
+    summary.update(hand=hand.name, object=str(user.path), task=None if task is None else task.key, parts=parts)
+    if result.poses.shape[0] == 0:
+        msg = (f"no grasp passed (yield {result.accepted}/{result.attempted}; rejected {summary['rejected']}); "
+               f"{args.out} not written. Try more --steps, --restarts or --rounds.")
+        if args.json:
+            print_json(dict(summary, error=msg))
+        print(f"cmt synthesize: {msg}", file=sys.stderr)
+        return 1
+    out = Path(args.out)
+    from ..grasp_file import save_grasp_file
+
+    mesh_ref = os.path.relpath(user.path.resolve(), out.resolve().parent)
+    gs = result.to_grasp_set(hand, object_mesh=mesh_ref, task=None if task is None else task.text)
+    gs.object_scale = args.scale
+    if parts is not None:
+        gs.extra["task_parts"] = parts
+    save_grasp_file(gs, out)
+    if args.json:
+        print_json(dict(summary, out=str(out)))
+    else:
+        print(f"{hand.name}: kept {summary['kept']} grasps, yield {result.accepted}/{result.attempted} "
+              f"= {result.yield_:.2f} ({summary['simulator'] or 'no simulator'}); rejected {summary['rejected']} -> {out}")
+    return 0
+
+
+def _find_task(text: str, user):
+    """The task called ``text`` among the object's tasks (sidecar or its category's)."""
+    from ..data.tasks import UnknownTaskError, find_task
+
+    for t in user.tasks:
+        if text.strip().lower() in (t.name.lower(), t.key.lower(), *(x.strip().lower() for x in t.texts)):
+            return t
+    try:
+        return find_task(text, user.category)
+    except KeyError as exc:  # UnknownTaskError / UnknownCategoryError
+        if isinstance(exc, UnknownTaskError):
+            raise
+        raise UnknownTaskError(
+            f"no task {text!r} for category {user.category!r} (not a built-in category, and the label sidecar "
+            f"defines {[t.name for t in user.tasks] or 'no tasks'}); use --parts, or --category with a known category"
+        ) from exc

@@ -1,0 +1,33 @@
+"""Analytical grasp synthesis (DexGraspNet-style energy) for any hand, optionally for a task.
+
+See :mod:`cmt_core.synthesis.energy` for the energy and its constants and
+:mod:`cmt_core.synthesis.synthesize` for the optimiser.
+"""
+
+from .config import AcceptanceConfig, AnnealingConfig, SynthesisConfig, SynthesisWeights
+from .contacts import contact_candidates, contact_parts
+from .energy import SynthesisEnergy, SynthesisTerms, force_closure
+from .errors import DatasetError, SynthesisError
+from .region import TaskRegion, approach_vector
+from .self_collision import SelfCollision, self_collision_for
+from .synthesize import GraspSynthesis, SynthesisResult
+
+__all__ = [
+    "AcceptanceConfig",
+    "AnnealingConfig",
+    "DatasetError",
+    "GraspSynthesis",
+    "SelfCollision",
+    "SynthesisConfig",
+    "SynthesisEnergy",
+    "SynthesisError",
+    "SynthesisResult",
+    "SynthesisTerms",
+    "SynthesisWeights",
+    "TaskRegion",
+    "approach_vector",
+    "contact_candidates",
+    "contact_parts",
+    "force_closure",
+    "self_collision_for",
+]
