@@ -164,11 +164,7 @@ def test_pinch_touches_the_box(hand_name):
 
 
 # ---------------------------------------------------------------------- physical outcomes
-def test_pinch_succeeds(request, hand_name, simulator_name, protocol):
-    if (hand_name, simulator_name) == ("shadowhand", "geometry"):
-        request.node.add_marker(pytest.mark.xfail(
-            strict=True, reason="known gap: the geometric verdict rejects the ShadowHand box pinch (open in issue 4)"
-        ))
+def test_pinch_succeeds(hand_name, simulator_name, protocol):
     _pinch_or_skip(hand_name, simulator_name)
     r = batch_results(hand_name, simulator_name, protocol)[0]
     assert r.error is None, r.error

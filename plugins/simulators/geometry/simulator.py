@@ -7,20 +7,30 @@ hand's contacts could hold the object against gravity along that trial's directi
 - **contacts**: hand surface samples whose signed distance to the object is at most
   ``contact_distance`` (2 mm: the squeeze's push, so exactly the points the physics backend
   presses into contact; points inside the object count too) and whose outward normal faces
-  the object (``n_hand · n_obj < 0``). On perturbed box pinches (six_directions, grasps
-  within the penetration limit) 2 mm agreed with SAPIEN on 95 % / 80 % / 91 % of grasps
-  (ShadowHand / gripper3 / Inspire), 3 mm on 92 % / 87 % / 86 %, 1 mm on 89 % / 77 % / 91 %. Each contact acts at the closest object point
+  the object (``n_hand · n_obj < 0``). On 60 perturbed box pinches per hand
+  (six_directions, grasps within the penetration limit) 2 mm agreed with SAPIEN on
+  95 / 80 / 94 / 69 % of grasps (ShadowHand / gripper3 / Inspire / MANO), 3 mm on
+  89 / 87 / 94 / 58 %. Each contact acts at the closest object point
   ``c_i`` with the object's outward normal ``n_i`` there. Contacts are thinned to one per
   ``cluster_size`` (3 mm) voxel and at most ``max_contacts`` (64) by farthest-point sampling.
-- **friction**: Coulomb cone of coefficient ``friction`` (μ = 0.5), linearised as an
-  inscribed pyramid of ``cone_edges`` (8) edges ``e_ik = −n_i + μ(cos φ_k t1 + sin φ_k t2)``;
-  a contact force is ``f_i = Σ_k λ_ik e_ik`` with ``λ ≥ 0`` and normal part ``Σ_k λ_ik``.
+- **friction**: soft-finger contacts (Murray, Li & Sastry 1994, §5.2): Coulomb friction of
+  coefficient ``friction`` (μ = 0.5) plus torsional friction about the normal up to
+  ``γ f_n`` with ``γ = torsional_friction`` = (2/3) μ a for a uniformly pressed contact patch
+  of radius a = 4 mm (1.33 mm). The cone is linearised by its generators, each with unit
+  normal force: ``cone_edges`` (8) friction edges ``e_ik = −n_i + μ(cos φ_k t1 + sin φ_k t2)``
+  (torque ``(c_i − x_com) × e_ik``) and two pure pushes ``−n_i`` with extra torque ``±γ n_i``;
+  a contact's wrench is a non-negative combination, its normal force the sum of weights.
+  Without the torsional term a two-fingertip pinch (two point contacts) can never resist a
+  torque about the line through its contacts, which real fingertips do; with sparse hand
+  samples (one contact point per fingertip) every such pinch was rejected.
 - **balance**: ``Σ f_i + m G g = 0`` and ``Σ (c_i − x_com) × f_i = 0`` (torques about the
   centre of mass; rows scaled by the object size), with ``m = volume × density``
   (density 500 kg/m³, G = 9.8 m/s²).
 - **bounded forces**: minimise the total normal force ``Σ λ``; the trial holds when the LP
-  is feasible and that minimum is at most ``max_total_force`` (10 N, a few newtons per
-  finger, what the SAPIEN backend's drives press with after the 2 mm squeeze).
+  is feasible and that minimum is at most ``max_total_force`` (10 N: a hand's fingers press
+  with a few newtons; the SAPIEN backend's drives press the test box with about 1 N per
+  fingertip). The bound rejects contact sets that need large internal forces (nearly
+  degenerate ones) and objects too heavy for the hand.
 
 A trial counts as held only when, in addition, the grasp's penetration is at most
 ``max_penetration`` (5 mm). The lift's raise is quasi-static here (its acceleration is not
@@ -43,6 +53,7 @@ from cmt_core.sim.result import GraspResult
 class GeometryConfig:
     friction: float = 0.5  #: Coulomb coefficient μ
     cone_edges: int = 8  #: edges of the friction pyramid
+    torsional_friction: float = 0.5 * 0.004 * 2 / 3  #: m, γ = (2/3) μ a, patch radius a = 4 mm
     contact_distance: float = 0.002  #: m, hand points this close (or inside) are contacts
     cluster_size: float = 0.003  #: m, voxel size for thinning contacts
     max_contacts: int = 64
@@ -115,18 +126,29 @@ class GeometrySimulator(GraspSimulator):
         E = cfg.cone_edges
         phi = 2 * np.pi * np.arange(E) / E
         t1, t2 = _tangents(normals)
-        # edges (K, E, 3): push into the object plus friction in the tangent plane
-        edges = -normals[:, None, :] + cfg.friction * (
+        push = -normals  # (K, 3) the normal force pushes into the object
+        # generators of each contact's wrench cone, all with unit normal force:
+        # E friction edges (push + μ·tangent), and push with ±γ torsion about the normal
+        edges = push[:, None, :] + cfg.friction * (
             np.cos(phi)[None, :, None] * t1[:, None, :] + np.sin(phi)[None, :, None] * t2[:, None, :]
-        )
+        )  # (K, E, 3)
         lever = points - geometry.centre_of_mass  # (K, 3)
         torques = np.cross(lever[:, None, :], edges)  # (K, E, 3)
+        gamma = cfg.torsional_friction
+        if gamma > 0:
+            forces = np.concatenate([edges, push[:, None, :], push[:, None, :]], axis=1)  # (K, E + 2, 3)
+            base = np.cross(lever, push)
+            twist = np.stack([base + gamma * normals, base - gamma * normals], axis=1)
+            torques = np.concatenate([torques, twist], axis=1)
+        else:
+            forces = edges
+        G = forces.shape[1]
         length = max(geometry.scale, 1e-3)
-        A = np.concatenate([edges.reshape(-1, 3).T, torques.reshape(-1, 3).T / length], axis=0)  # (6, K E)
+        A = np.concatenate([forces.reshape(-1, 3).T, torques.reshape(-1, 3).T / length], axis=0)  # (6, K G)
         weight = geometry.mass * GRAVITY
         b = np.concatenate([-weight * np.asarray(g, dtype=np.float64), np.zeros(3)])
         # solve in units of the weight (well scaled whatever the mass)
-        res = linprog(np.ones(K * E), A_eq=A, b_eq=b / weight, bounds=(0, None), method="highs")
+        res = linprog(np.ones(K * G), A_eq=A, b_eq=b / weight, bounds=(0, None), method="highs")
         if res.status != 0:
             return False, None
         total = float(res.fun) * weight
