@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -30,7 +31,7 @@ def collision_only_urdf(path: str | Path, out_dir: str | Path | None = None) -> 
             fn = mesh.get("filename", "")
             if fn and not fn.startswith(("package://", "/")):
                 mesh.set("filename", str((path.parent / fn).resolve()))
-    tmp = out.with_suffix(".tmp")
+    tmp = out.with_suffix(f".{os.getpid()}.tmp")  # per process: parallel workers write the same file
     tmp.write_bytes(ET.tostring(root, encoding="utf-8", xml_declaration=True))
     tmp.replace(out)
     return out
