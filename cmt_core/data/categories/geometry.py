@@ -374,6 +374,40 @@ def blob(radii: Sequence[float], *, label: str, exponents: tuple[float, float] =
     return part.translate(center)
 
 
+def _signed_area(c: np.ndarray) -> float:
+    x, y = c[:, 0], c[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def _inside(point: np.ndarray, c: np.ndarray) -> bool:
+    """Even-odd point-in-polygon test of ``point`` (2,) against the closed contour ``c`` (Q, 2)."""
+    x, y = point
+    x0, y0 = c[:, 0], c[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    crosses = (y0 > y) != (y1 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xs = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return bool(np.count_nonzero(crosses & (x < xs)) % 2)
+
+
+def _even_odd_section(m3d, contours: list[np.ndarray]):
+    """A manifold3d CrossSection of ``contours`` filled by the even-odd rule.
+
+    manifold3d < 4 takes the fill rule as an argument; 4.x always applies the positive rule,
+    so each contour is oriented counter-clockwise at even nesting depth and clockwise at odd
+    depth (contours must not cross each other), which makes the two rules agree.
+    """
+    fill_rule = getattr(m3d, "FillRule", None)
+    if fill_rule is not None:
+        return m3d.CrossSection(contours, fill_rule.EvenOdd)
+    oriented = []
+    for i, c in enumerate(contours):
+        depth = sum(_inside(c[0], other) for j, other in enumerate(contours) if j != i)
+        ccw = _signed_area(c) > 0
+        oriented.append(c if ccw == (depth % 2 == 0) else c[::-1].copy())
+    return m3d.CrossSection(oriented)
+
+
 def extrude(contours: Sequence[np.ndarray], height: float, *, label: str,
             top: str | None = None, bottom: str | None = None) -> Part:
     """Outline ``contours`` (each (Q, 2), even-odd filled: holes allowed) extruded z ∈ [0, h].
@@ -382,7 +416,7 @@ def extrude(contours: Sequence[np.ndarray], height: float, *, label: str,
     """
     import manifold3d as m3d
 
-    cs = m3d.CrossSection([np.asarray(c, float) for c in contours], m3d.FillRule.EvenOdd)
+    cs = _even_odd_section(m3d, [np.asarray(c, float) for c in contours])
     mesh = m3d.Manifold.extrude(cs, float(height)).to_mesh64()
     v = np.asarray(mesh.vert_properties, float)[:, :3]
     f = np.asarray(mesh.tri_verts, np.int64)
