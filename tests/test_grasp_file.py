@@ -79,3 +79,17 @@ def test_corrupt_file(tmp_path):
         load_grasp_file(p)
     with pytest.raises(GraspFileError, match="does not exist"):
         load_grasp_file(tmp_path / "missing.json")
+
+
+def test_saved_files_follow_the_umask(tmp_path):
+    """Atomic writes go through mkstemp (mode 0600); the result must get the usual mode."""
+    import os
+
+    from cmt_core.grasp_file import atomic_write_text, file_mode
+
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.json", "{}")
+        assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644 == file_mode()
+    finally:
+        os.umask(old)

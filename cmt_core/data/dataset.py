@@ -58,7 +58,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 import torch
 
-from ..grasp_file import GraspSet, atomic_write_text, load_grasp_file, save_grasp_file
+from ..grasp_file import GraspSet, atomic_write_text, file_mode, load_grasp_file, save_grasp_file
 from ..synthesis import GraspSynthesis, SynthesisConfig, TaskRegion
 from ..synthesis.errors import DatasetError, SynthesisError
 
@@ -155,6 +155,7 @@ def _atomic_npz(path: Path, **arrays) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, file_mode())
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, **arrays)
         os.replace(tmp, path)
@@ -585,6 +586,7 @@ class DatasetBuilder:
         )
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.fchmod(fd, file_mode())
         os.close(fd)
         try:
             write_map_pair(tmp, sample, texts, template_object=f"{template.category}/{template.name}")

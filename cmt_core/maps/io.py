@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from ..errors import CmtError
+from ..grasp_file import file_mode
 
 REQUIRED = ("contact",)
 
@@ -33,6 +34,7 @@ def save_maps(path: str | Path, maps: dict) -> Path:
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.fchmod(fd, file_mode())
     with os.fdopen(fd, "wb") as f:
         f.write(buf.getvalue())
     os.replace(tmp, path)

@@ -19,6 +19,7 @@ import numpy as np
 import trimesh
 
 from ...errors import MeshError
+from ...grasp_file import file_mode
 
 SIDECAR_FORMAT = "cmt-labelled-mesh/1"  #: ``format`` field of the sidecar JSON
 MESH_SUFFIXES = (".ply", ".obj")
@@ -113,6 +114,7 @@ def sidecar_path(mesh_path: str | os.PathLike) -> Path:
 def _atomic_write(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, file_mode())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
