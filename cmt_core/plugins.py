@@ -39,6 +39,8 @@ BUILTIN_PLUGINS: tuple[str, ...] = (
     "cmt_plugins.hands.shadowhand",
     "cmt_plugins.hands.inspire",
     "cmt_plugins.hands.mano",
+    "cmt_plugins.simulators.sapien_sim",
+    "cmt_plugins.simulators.geometry",
 )
 
 

@@ -174,6 +174,26 @@ def test_pinch_succeeds(hand_name, simulator_name, protocol):
     assert r.penetration < 3e-3
 
 
+HEAVY_DENSITY = 4000.0  #: kg/m³: the 3.5 cm test box weighs 171 g
+
+
+def test_sapien_pinch_holds_a_heavy_box(hand_name):
+    """In SAPIEN the squeeze presses hard enough to hold 171 g in every gravity direction.
+
+    Holding it by friction (μ = 0.5) needs about 1.7 N of normal force per fingertip. This
+    fails when the joint drives cannot pass their torque on to the contact (light finger
+    links without armature: every hand pressed with about 1 N and dropped the box).
+    SAPIEN only: the geometry backend's 10 N bound on the total normal force rejects some
+    two-fingertip pinches of this box (MANO's) by design."""
+    if "sapien" not in SIMULATORS or not registry().simulator_spec("sapien").available()[0]:
+        pytest.skip("sapien not available")
+    hand, pg = _pinch_or_skip(hand_name, "sapien")
+    sim = registry().load_simulator("sapien", density=HEAVY_DENSITY)
+    r = sim.evaluate(hand, pg.pose, box_mesh(HALF), protocol="six_directions", seed=0)[0]
+    assert r.error is None, r.error
+    assert r.success, f"{hand_name} should hold a 171 g box: outcomes {r.outcomes}, displacements {r.displacements}"
+
+
 def test_hand_away_from_object_fails(hand_name, simulator_name, protocol):
     _pinch_or_skip(hand_name, simulator_name)
     r = batch_results(hand_name, simulator_name, protocol)[1]

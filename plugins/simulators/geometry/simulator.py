@@ -10,7 +10,10 @@ hand's contacts could hold the object against gravity along that trial's directi
   the object (``n_hand · n_obj < 0``). On 60 perturbed box pinches per hand
   (six_directions, grasps within the penetration limit) 2 mm agreed with SAPIEN on
   95 / 80 / 94 / 69 % of grasps (ShadowHand / gripper3 / Inspire / MANO), 3 mm on
-  89 / 87 / 94 / 58 %. Each contact acts at the closest object point
+  89 / 87 / 94 / 58 % (measured before SAPIEN's finger drives got their armature; since,
+  3-trial lift verdicts on 17 analytic bottle grasps and 12 box pinches of ShadowHand, MANO
+  and Inspire agreed on 26 / 29, against 20 / 29 before). Each contact acts at the closest
+  object point
   ``c_i`` with the object's outward normal ``n_i`` there. Contacts are thinned to one per
   ``cluster_size`` (3 mm) voxel and at most ``max_contacts`` (64) by farthest-point sampling.
 - **friction**: soft-finger contacts (Murray, Li & Sastry 1994, §5.2): Coulomb friction of
@@ -28,7 +31,7 @@ hand's contacts could hold the object against gravity along that trial's directi
   (density 500 kg/m³, G = 9.8 m/s²).
 - **bounded forces**: minimise the total normal force ``Σ λ``; the trial holds when the LP
   is feasible and that minimum is at most ``max_total_force`` (10 N: a hand's fingers press
-  with a few newtons; the SAPIEN backend's drives press the test box with about 1 N per
+  with a few newtons; the SAPIEN backend's drives press the test box with about 5–9 N per
   fingertip). The bound rejects contact sets that need large internal forces (nearly
   degenerate ones) and objects too heavy for the hand.
 

@@ -26,10 +26,26 @@ Constants (:class:`SapienConfig`), and why:
 
 - friction μ = 0.5 (static = dynamic), restitution 0: the same μ as the geometry backend,
   a rubber-on-plastic value; density 500 kg/m³ (a 3.5 cm box weighs 21 g).
-- hand joints: stiffness 100 N·m/rad, damping 2 N·m·s/rad, force limit 10 N·m (prismatic
-  hand joints 1000 N/m, 10 N·s/m). With the 2 mm squeeze this presses each fingertip on the
-  3.5 cm test box with about 1 N (measured: ShadowHand and gripper3 pinches, 0.8–1.1 N); at
-  10 N·m/rad the same pinches pressed with 0.3 N and let the box slip in some directions.
+- hand joints: stiffness 100 N·m/rad, damping 2 N·m·s/rad, force limit 10 N·m, armature
+  2·10⁻⁴ kg·m² on every revolute hand joint (prismatic hand joints 1000 N/m, 10 N·s/m, no
+  armature). With the 2 mm squeeze this presses each fingertip on the 3.5 cm test box with
+  about 5–9 N (measured on the pinches: ShadowHand 7.9 / 9.2 N, MANO 5.1 / 6.3 N, Inspire
+  6.3 / 6.4 N, gripper3 4.3–5.6 N), a firm robot grip and the range the geometry backend's
+  10 N bound assumes.
+- why the armature: PhysX solves a joint drive implicitly, in the same iterative solve as
+  the contacts. When a link's joint-space inertia is tiny (finger links of a few grams;
+  MANO's export adds 10⁻⁴ kg Euler-chain links) a drive pressing on a contact delivers
+  only a small fraction of ``stiffness × error``: measured on one 2 g link pressing a fixed
+  box, 1.5 % of the drive torque reached the contact, proportionally to the link's inertia
+  and 1/timestep, and unchanged by 60 solver iterations. Fingers then pressed with
+  ≈ 1 N whatever the stiffness and gave way under contact like soft springs (MANO's twist
+  joints by 0.07 rad, pushing the test box 15 mm out of a pinch during the squeeze), so
+  grasps of a 0.28 kg bottle slipped out during the lift although the geometry backend
+  held them. An armature (reflected rotor inertia; 2·10⁻⁴ kg·m² is the MuJoCo Menagerie
+  Shadow Hand's value) makes the drive's share of the joint-space inertia large enough
+  that the contact receives the drive's torque (the pinch forces above scale with the
+  stiffness: 1.0 N at 3 N·m/rad, 3.4 N at 10 N·m/rad on the ShadowHand pinch). It slows the
+  fingers only slightly (time constant about damping / stiffness = 20 ms).
 - virtual arm: 2·10⁴ N/m and 2·10² N·s/m (prismatic), 2·10³ N·m/rad and 20 N·m·s/rad (revolute),
   stiff enough that a hand under a 0.5 kg load sags well under a millimetre.
 - timestep 1/240 s (4 substeps per protocol step), 20 position / 2 velocity solver
@@ -73,6 +89,7 @@ class SapienConfig:
     joint_stiffness: float = 100.0  #: N·m/rad
     joint_damping: float = 2.0
     joint_force_limit: float = 10.0
+    joint_armature: float = 2e-4  #: kg·m², added to every revolute hand joint's inertia (see above)
     prismatic_joint_stiffness: float = 1000.0  #: N/m, hand joints that slide
     prismatic_joint_damping: float = 10.0
     arm_stiffness: float = 2e4  #: N/m, virtual prismatic joints
@@ -252,6 +269,7 @@ class SapienSimulator(GraspSimulator):
                     j.set_drive_properties(cfg.prismatic_joint_stiffness, cfg.prismatic_joint_damping, cfg.joint_force_limit, "force")
                 else:
                     j.set_drive_properties(cfg.joint_stiffness, cfg.joint_damping, cfg.joint_force_limit, "force")
+                    j.set_armature(np.full(j.dof, cfg.joint_armature, dtype=np.float32))
                 j.set_drive_target(float(target[n]))
             j.set_drive_velocity_target(0.0)
         prismatic = [joints[names.index(n)] for n in PRISMATIC]
