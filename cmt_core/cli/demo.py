@@ -1,0 +1,64 @@
+"""``cmt demo``: template mug → novel mug, "hold the mug by its handle", for any hand, offline."""
+
+from __future__ import annotations
+
+import sys
+
+from ._common import add_parser, print_json
+
+
+def register(sub) -> None:
+    p = add_parser(
+        sub,
+        "demo",
+        "run the whole method offline: template mug grasp → novel mug, for a hand, simulated, with pictures",
+        "cmt demo --hand inspire --out cmt_demo",
+        description=(
+            "A generated template mug with a synthesised template grasp, a novel generated mug and the "
+            "task 'hold the mug by its handle': the shipped model samples the novel mug's maps, the "
+            "robust filter and recovery give grasps for --hand, the default simulator lifts them, and "
+            "pictures (PNG + an offline HTML viewer) are written under --out."
+        ),
+    )
+    p.add_argument("--hand", default="shadowhand", help="hand to produce grasps for (default shadowhand; see `cmt hands`)")
+    p.add_argument("--out", default="cmt_demo", metavar="DIR", help="output folder (default ./cmt_demo)")
+    p.add_argument("--num", type=int, default=8, metavar="N", help="grasps (default 8)")
+    p.add_argument("--no-simulate", action="store_true", help="skip the simulation")
+    p.add_argument("--simulator", metavar="NAME", help="simulator (default: best available)")
+    p.add_argument("--no-pictures", action="store_true", help="skip the pictures")
+    p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: the shipped one)")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import time
+    import warnings
+
+    from ..transfer.demo import DEMO_TASK, run_demo
+    from .transfer import print_summary
+
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        demo = run_demo(
+            args.hand, args.out, num=args.num, simulate=not args.no_simulate, simulator=args.simulator,
+            pictures=not args.no_pictures, checkpoint=args.checkpoint, device=args.device, seed=args.seed,
+            progress=not args.no_progress,
+        )
+    for w in caught:
+        print(f"cmt demo: warning: {w.message}", file=sys.stderr)
+    summary = demo.result.summary()
+    summary["files"] = demo.files
+    summary["wall_s"] = round(time.perf_counter() - t0, 2)
+    if args.json:
+        print_json(summary)
+        return 0
+    print(f"cmt demo: {DEMO_TASK!r}, template {summary['template_hand']} grasp on the template mug "
+          f"→ {summary['grasps']} {summary['hand']} grasps on a novel mug")
+    print_summary(summary)
+    print(f"template: {demo.files['template']}; objects in {demo.out}; total {summary['wall_s']:.1f} s")
+    return 0

@@ -1,0 +1,172 @@
+"""``cmt transfer``: template grasp + new object + task → grasps of any hand."""
+
+from __future__ import annotations
+
+import sys
+
+from ._common import add_parser, print_json, print_table
+
+
+def register(sub) -> None:
+    p = add_parser(
+        sub,
+        "transfer",
+        "transfer template grasps (any hand) onto a new object for a task, as grasps of any hand",
+        "cmt transfer --template mug_shadowhand.json --object new_mug.obj --task 'hold the mug by its handle' "
+        "--hand inspire --num 16 --simulate --out out/new_mug_inspire.json --pictures",
+        description=(
+            "Maps of the template grasps on their object → the cascaded diffusion model samples the "
+            "new object's contact, part and direction maps for the task → robust filter → grasp "
+            "recovery for --hand (default: the template's hand) → optional simulation. Writes the "
+            "grasp file (with per-grasp metrics) and the sampled maps (<out stem>.maps.npz)."
+        ),
+    )
+    p.add_argument("--template", required=True, metavar="FILE", help="template grasp file (any registered hand)")
+    p.add_argument("--template-object", metavar="MESH", help="template object (default: the mesh the grasp file names)")
+    p.add_argument("--object", required=True, metavar="FILE", help="target object: mesh or point cloud (.ply/.npz/.xyz/...)")
+    p.add_argument("--task", required=True, help="task text, e.g. 'hold the mug by its handle'")
+    p.add_argument("--hand", help="target hand (default: the template's; see `cmt hands`)")
+    p.add_argument("--num", type=int, default=8, metavar="N", help="grasps to produce (default 8)")
+    p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (.json); maps go to <stem>.maps.npz")
+    p.add_argument("--scale", type=float, default=1.0, help="scale of the target object (0.001 for millimetres)")
+    p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: $CMT_CHECKPOINT or the shipped model)")
+    p.add_argument("--sampler", choices=["ddim", "ddpm"], default="ddim", help="diffusion sampler (default ddim)")
+    p.add_argument("--sampler-steps", type=int, metavar="S", help="denoising steps (default: 50 for ddim, T for ddpm)")
+    p.add_argument("--points", type=int, metavar="N", help="object points (default: the model's)")
+    p.add_argument("--steps", type=int, default=200, help="recovery steps (default 200)")
+    p.add_argument("--restarts", type=int, default=4, help="recovery restarts per grasp (default 4)")
+    p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
+    p.add_argument("--simulate", action="store_true", help="evaluate the grasps in the default simulator")
+    p.add_argument("--simulator", metavar="NAME", help="simulator for --simulate (default: best available)")
+    p.add_argument("--protocol", default="lift", choices=["lift", "six_directions"])
+    p.add_argument("--trials", type=int, metavar="N", help="simulation trials per grasp (lift default 10)")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="simulation worker processes")
+    p.add_argument("--pictures", action="store_true", help="also write PNG pictures and an HTML viewer")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto (default cpu)")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import warnings
+
+    import torch
+
+    from ..transfer import TransferConfig, TransferPipeline
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    try:
+        config = TransferConfig(
+            num=args.num, sampler=args.sampler, steps=args.sampler_steps, num_points=args.points,
+            use_filter=not args.no_filter, seed=args.seed,
+        ).with_recovery(steps=args.steps, restarts=args.restarts, seed=args.seed)
+    except ValueError as exc:
+        from ..errors import CmtError
+
+        raise CmtError(str(exc)) from exc
+    pipe = TransferPipeline(checkpoint=args.checkpoint, device=args.device, config=config)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = pipe.run(
+            args.template, args.object, args.task, hand=args.hand, template_object=args.template_object,
+            num=args.num, target_scale=args.scale, simulate=args.simulate, simulator=args.simulator,
+            protocol=args.protocol, trials=args.trials, workers=args.workers, progress=not args.no_progress,
+        )
+    for w in caught:
+        print(f"cmt transfer: warning: {w.message}", file=sys.stderr)
+    grasp_path, maps_path = result.save(args.out)
+    pictures = []
+    if args.pictures:
+        pictures = write_pictures(result, grasp_path)
+    summary = result.summary()
+    summary["files"] = {"grasps": str(grasp_path), "maps": str(maps_path), "pictures": [str(p) for p in pictures]}
+    if args.json:
+        print_json(summary)
+        return 0
+    print_summary(summary)
+    return 0
+
+
+def write_pictures(result, grasp_path) -> list:
+    """PNGs and the HTML viewer of a transfer, in ``<stem>_pictures/``."""
+    from pathlib import Path
+
+    from ..viz import save_grasp_figure, save_html, save_transfer_figure
+
+    grasp_path = Path(grasp_path)
+    out = grasp_path.with_name(grasp_path.stem + "_pictures")
+    out.mkdir(parents=True, exist_ok=True)
+    tm, am = result.template_maps, result.maps
+    k0 = int(result.template_indices[0])
+    written = [
+        save_transfer_figure(
+            out / "maps.png",
+            {"points": tm["points"], "contact": tm["contact"][k0], "part": tm["part"][k0], "direction": tm["direction"][k0]},
+            {"points": result.target.points.cpu().numpy(), "contact": am["contact"][0], "part": am["part"][0],
+             "direction": am["direction"][0]},
+            title=f"{result.task!r}: template ({result.template_hand}) → target",
+        )
+    ]
+    order = sorted(range(result.num), key=lambda i: result.metrics[i].get("energy", 0.0))
+    scenes = []
+    pts = result.target.points.cpu().numpy()
+    for rank, i in enumerate(order[:3]):
+        written.append(
+            save_grasp_figure(out / f"grasp_{i}.png", result.hand, result.poses[i], pts, object_contact=am["contact"][i])
+        )
+    written.append(save_html(out / "viewer.html", _scenes(result, order[:4])))
+    return [Path(p) for p in written]
+
+
+def _scenes(result, indices) -> list[dict]:
+    import numpy as np
+    import torch
+
+    from ..viz import PART_COLOURS
+
+    pts = result.target.points.cpu().numpy()
+    grey = np.full((len(pts), 3), 0.7)
+    scenes = []
+    with torch.no_grad():
+        for i in indices:
+            state = result.hand.forward(result.poses[i : i + 1])
+            hp = state.surface_points[0].cpu().numpy()
+            hc = np.asarray(PART_COLOURS, dtype=float)[result.hand.surface_parts.cpu().numpy()][:, :3]
+            contact = result.maps["contact"][i][:, None]
+            oc = grey * (1 - contact) + np.array([0.9, 0.1, 0.1]) * contact
+            scenes.append({"name": f"{result.hand.name} grasp {i}", "points": np.concatenate([pts, hp]),
+                           "colors": np.concatenate([oc, hc])})
+    return scenes
+
+
+def print_summary(s: dict) -> None:
+    def f(x, spec=".3f"):
+        return "-" if x is None else format(x, spec)
+
+    row = {
+        "hand": s["hand"],
+        "from": s["template_hand"],
+        "grasps": s["grasps"],
+        "ok": s["ok"],
+        "contact err": f(s["contact_error"]),
+        "pen mm": f(s["penetration_mm"], ".2f"),
+        "coverage": f(s["coverage"]),
+        "s/grasp": f(s["seconds_per_grasp"], ".2f"),
+    }
+    cols = list(row)
+    if "simulation" in s:
+        sim = s["simulation"]
+        row["SR"] = f(sim.get("success"))
+        row["simulator"] = s["simulator"]
+        cols += ["SR", "simulator"]
+    print_table([row], cols)
+    t = s["timings_s"]
+    print("stages (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
+    files = s.get("files", {})
+    print(f"wrote {files.get('grasps')} and {files.get('maps')}")
+    if files.get("pictures"):
+        print(f"pictures: {len(files['pictures'])} files in {str(files['pictures'][0]).rsplit('/', 1)[0]}")

@@ -1,0 +1,35 @@
+"""End-to-end transfer (DESIGN.md §2): template grasp of any hand → grasps of any hand.
+
+See :class:`TransferPipeline` and ``cmt transfer --help``.
+"""
+
+from .config import MIN_TARGET_POINTS, TransferConfig
+from .model_store import (
+    CHECKPOINT_ENV,
+    SHIPPED_CHECKPOINT,
+    DeviceUnavailableError,
+    default_checkpoint,
+    load_transfer_model,
+    resolve_device,
+)
+from .pipeline import STAGES, TransferError, TransferPipeline, TransferResult, transfer
+from .tasks import TaskMatch, TaskMatcher, UnknownTaskWarning
+
+__all__ = [
+    "CHECKPOINT_ENV",
+    "MIN_TARGET_POINTS",
+    "SHIPPED_CHECKPOINT",
+    "STAGES",
+    "DeviceUnavailableError",
+    "TaskMatch",
+    "TaskMatcher",
+    "TransferConfig",
+    "TransferError",
+    "TransferPipeline",
+    "TransferResult",
+    "UnknownTaskWarning",
+    "default_checkpoint",
+    "load_transfer_model",
+    "resolve_device",
+    "transfer",
+]

@@ -1,0 +1,101 @@
+"""``cmt demo``: the whole method on a fresh install, offline, in under a minute.
+
+A generated template mug (category ``mug``, instance 0) with a synthesised template grasp
+"hold the mug by its handle", a novel generated mug (instance 7, never seen in training: the
+training set uses instances 0-3), the shipped model, grasps for the chosen hand, simulated,
+with a printed summary and pictures.
+
+The template grasps ship in ``cmt_core/assets/templates/`` (one grasp file per built-in
+hand, made by the analytical synthesiser on mug instance 0 and accepted by the simulator);
+``python -m cmt_core.transfer.assets --from-dataset DIR`` copies them from a dataset built
+by ``cmt data build``. A hand without a shipped template (a plugin's) is driven by the
+ShadowHand template: the maps are hand-agnostic, so this is a cross-embodiment transfer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import CmtError
+from .assets import TEMPLATES_DIR, template_grasp_file
+
+DEMO_CATEGORY = "mug"
+DEMO_TASK = "hold the mug by its handle"
+TEMPLATE_SEED = 0
+TARGET_SEED = 7
+FALLBACK_TEMPLATE_HAND = "shadowhand"
+
+
+@dataclass
+class DemoRun:
+    result: object  #: the :class:`~cmt_core.transfer.TransferResult`
+    out: Path
+    files: dict
+
+
+def demo_objects(out: Path) -> tuple[Path, Path]:
+    """Write the template mug and the novel mug (labelled meshes) under ``out``."""
+    from ..data.categories import generate
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for seed, name in ((TEMPLATE_SEED, "template_mug"), (TARGET_SEED, "novel_mug")):
+        path = out / f"{name}.ply"
+        if not path.is_file():
+            generate(DEMO_CATEGORY, seed=seed).save(path)
+        paths.append(path)
+    return paths[0], paths[1]
+
+
+def run_demo(
+    hand: str = "shadowhand",
+    out: str | Path = "cmt_demo",
+    *,
+    num: int = 8,
+    simulate: bool = True,
+    simulator: str | None = None,
+    pictures: bool = True,
+    checkpoint: str | Path | None = None,
+    device: str = "cpu",
+    seed: int = 0,
+    progress: bool = True,
+    config=None,
+) -> DemoRun:
+    """Run the demo for ``hand``; writes objects, grasps, maps and pictures under ``out``.
+
+    ``config``: a :class:`~cmt_core.transfer.TransferConfig` replacing the default one
+    (``num`` and ``seed`` still apply).
+    """
+    from ..plugins import build_registry
+    from .config import TransferConfig
+    from .pipeline import TransferPipeline
+
+    out = Path(out)
+    registry = build_registry()
+    if hand not in registry.hand_names():
+        registry.load_hand(hand)  # raises UnknownHandError listing the registered hands
+    template_hand = hand if template_grasp_file(hand) is not None else FALLBACK_TEMPLATE_HAND
+    grasps = template_grasp_file(template_hand)
+    if grasps is None:
+        raise CmtError(
+            f"no demo template grasp ships in {TEMPLATES_DIR} (an incomplete install?); regenerate them with "
+            "`python -m cmt_core.transfer.assets --build`"
+        )
+    template_mesh, target_mesh = demo_objects(out)
+    from dataclasses import replace
+
+    config = replace(config or TransferConfig(), num=num, seed=seed)
+    pipe = TransferPipeline(checkpoint=checkpoint, registry=registry, device=device, config=config)
+    result = pipe.run(
+        grasps, target_mesh, DEMO_TASK, hand=hand, template_object=template_mesh, num=num,
+        simulate=simulate, simulator=simulator, progress=progress,
+    )
+    grasp_path, maps_path = result.save(out / f"novel_mug_{hand}.json")
+    files = {"grasps": str(grasp_path), "maps": str(maps_path), "template": str(grasps),
+             "template_object": str(template_mesh), "target_object": str(target_mesh), "pictures": []}
+    if pictures:
+        from ..cli.transfer import write_pictures
+
+        files["pictures"] = [str(p) for p in write_pictures(result, grasp_path)]
+    return DemoRun(result=result, out=out, files=files)

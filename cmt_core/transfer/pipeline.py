@@ -1,0 +1,472 @@
+"""End-to-end transfer: a template grasp of any hand → grasps of any hand on a new object.
+
+::
+
+    from cmt_core.transfer import TransferPipeline
+    pipe = TransferPipeline()                                   # the shipped model, CPU
+    result = pipe.run("mug_shadowhand.json", "new_mug.obj", "hold the mug by its handle",
+                      hand="inspire", num=16)
+    result.save("new_mug_inspire.json")                         # grasp file + maps .npz
+
+Stages (DESIGN.md §2), each timed in :attr:`TransferResult.timings` (seconds):
+
+1. ``maps``: contact, part and direction maps of the template grasps on the template's
+   N points (:func:`~cmt_core.maps.maps_from_hand`), for the template's own hand;
+2. ``sampling``: the cascaded diffusion model samples the target's maps, sample ``i``
+   conditioned on template grasp ``i mod K`` and the task text (DDIM-50 by default);
+3. ``filter``: the robust filter keeps the points whose directions agree on a centre
+   per part (:func:`~cmt_core.robust_filter.robust_filter`), in the target hand's parts;
+4. ``recovery``: the target hand's pose is optimised against the filtered maps
+   (:class:`~cmt_core.recovery.GraspRecovery`, all grasps in one batch);
+5. ``metrics``: penetration, contact coverage, and the contact error between the
+   recovered grasp's contact map and the sampled one;
+6. ``simulation`` (optional): the default simulator's lift protocol.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ..errors import CmtError, MeshError, UnknownHandError
+from ..grasp_file import GraspSet, load_grasp_file, save_grasp_file
+from ..objects.cloud import ObjectCloud
+from .config import MIN_TARGET_POINTS, TransferConfig
+from .model_store import load_transfer_model, resolve_device
+from .tasks import TaskMatch, TaskMatcher
+
+STAGES = ("maps", "sampling", "filter", "recovery", "metrics", "simulation")
+
+
+class TransferError(CmtError):
+    """The inputs of a transfer cannot be used together."""
+
+
+@dataclass
+class TransferResult:
+    """Grasps of ``hand`` on the target, with the maps they came from and the timings."""
+
+    hand: Any  #: the target :class:`~cmt_core.hands.model.HandModel`
+    poses: Tensor  #: (B, 9 + D) recovered grasps, target object frame
+    metrics: list[dict]  #: B dicts: contact_error, penetration_mm, coverage, reliable_points, ...
+    target: ObjectCloud  #: the target's N points and normals (and mesh, when it has one)
+    maps: dict[str, np.ndarray]  #: sampled target maps: contact (B, N), part (B, N), direction (B, N, 3)
+    template_maps: dict[str, np.ndarray]  #: the template's maps (K, N...) and points (N, 3)
+    task: str
+    task_match: TaskMatch | None
+    template_hand: str
+    template_indices: np.ndarray  #: (B,) template grasp each sample was conditioned on
+    timings: dict[str, float] = field(default_factory=dict)  #: seconds per stage
+    simulation: list | None = None  #: :class:`~cmt_core.sim.result.GraspResult` per grasp
+    simulator: str | None = None
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def num(self) -> int:
+        return int(self.poses.shape[0])
+
+    def seconds_per_grasp(self, include_simulation: bool = False) -> float:
+        total = sum(v for k, v in self.timings.items() if include_simulation or k != "simulation")
+        return total / max(1, self.num)
+
+    def summary(self) -> dict:
+        """Means over the grasps, and the timings; what ``cmt transfer --json`` prints."""
+        m = self.metrics
+
+        def mean(key):
+            vals = [r[key] for r in m if r.get(key) is not None and math.isfinite(r[key])]
+            return float(np.mean(vals)) if vals else None
+
+        out = {
+            "hand": self.hand.name,
+            "template_hand": self.template_hand,
+            "task": self.task,
+            "task_known": None if self.task_match is None else self.task_match.known,
+            "grasps": self.num,
+            "contact_error": mean("contact_error"),
+            "penetration_mm": mean("penetration_mm"),
+            "coverage": mean("coverage"),
+            "reliable_fraction": mean("reliable_fraction"),
+            "ok": int(sum(bool(r.get("ok")) for r in m)),
+            "timings_s": {k: round(v, 4) for k, v in self.timings.items()},
+            "seconds_per_grasp": round(self.seconds_per_grasp(), 4),
+        }
+        if self.simulation is not None:
+            from ..sim.result import summarize
+
+            out["simulator"] = self.simulator
+            out["simulation"] = summarize(self.simulation)
+        return out
+
+    def grasp_set(self, object_mesh: str | None = None, object_scale: float = 1.0) -> GraspSet:
+        gs = GraspSet.from_poses(
+            self.hand, self.poses, object_mesh=object_mesh, object_scale=object_scale, task=self.task, metrics=self.metrics
+        )
+        gs.extra["transfer"] = {
+            "template_hand": self.template_hand,
+            "task_match": None if self.task_match is None else self.task_match.to_dict(),
+            "timings_s": {k: round(v, 4) for k, v in self.timings.items()},
+            **self.settings,
+        }
+        if self.simulator is not None:
+            gs.extra["transfer"]["simulator"] = self.simulator
+        return gs
+
+    def maps_path(self, grasp_path: str | Path) -> Path:
+        p = Path(grasp_path)
+        return p.with_name(p.stem + ".maps.npz")
+
+    def save(self, path: str | Path) -> tuple[Path, Path]:
+        """Write the grasp file ``path`` (DESIGN.md §8) and the target maps next to it
+        (``<stem>.maps.npz``: points, normals, contact, part, direction, template_*).
+        Both atomically. Returns (grasp file, maps file)."""
+        from ..maps.io import save_maps
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        mesh_ref = None
+        scale = 1.0
+        if self.target.source is not None:
+            mesh_ref = os.path.relpath(Path(self.target.source).resolve(), path.resolve().parent)
+            scale = self.target.scale
+        maps_path = self.maps_path(path)
+        arrays = dict(self.maps)
+        arrays["points"] = self.target.points.cpu().numpy()
+        arrays["normals"] = self.target.normals.cpu().numpy()
+        for k, v in self.template_maps.items():
+            arrays[f"template_{k}"] = v
+        arrays["template_indices"] = self.template_indices
+        save_maps(maps_path, arrays)
+        gs = self.grasp_set(mesh_ref, scale)
+        gs.extra["transfer"]["maps"] = maps_path.name
+        save_grasp_file(gs, path)
+        return path, maps_path
+
+
+@contextmanager
+def _timed(timings: dict, stage: str):
+    t0 = time.perf_counter()
+    try:
+        yield
+    finally:
+        timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - t0
+
+
+class TransferPipeline:
+    """Template grasp + target object + task → grasps of any registered hand.
+
+    ``model``: a :class:`~cmt_core.diffusion.CascadedTransferModel`; default: the one in
+    ``checkpoint`` (default: ``$CMT_CHECKPOINT``, else the shipped checkpoint), loaded on
+    first use. ``device``: "cpu", "cuda[:N]" or "auto"; an unavailable one is refused.
+    """
+
+    def __init__(
+        self,
+        model=None,
+        *,
+        checkpoint: str | Path | None = None,
+        registry=None,
+        device: str | torch.device | None = "cpu",
+        config: TransferConfig = TransferConfig(),
+    ):
+        self.device = resolve_device(device)
+        self._model = model.to(self.device).eval() if model is not None else None
+        self._checkpoint = checkpoint
+        self.checkpoint_path: Path | None = None
+        self.config = config
+        if registry is None:
+            from ..plugins import build_registry
+
+            registry = build_registry()
+        self.registry = registry
+        self._hands: dict[str, Any] = {}
+        self._matcher: TaskMatcher | None = None
+
+    # ------------------------------------------------------------------ resources
+    @property
+    def model(self):
+        if self._model is None:
+            ckpt = load_transfer_model(self._checkpoint, device=self.device)
+            self._model = ckpt.model
+            self.checkpoint_path = ckpt.path
+        return self._model
+
+    def hand(self, name: str, *, role: str = "target"):
+        """The registered hand ``name`` (cached); an unknown one lists the registered hands."""
+        if name not in self._hands:
+            try:
+                self._hands[name] = self.registry.load_hand(name, device=str(self.device))
+            except UnknownHandError as exc:
+                if role == "template":
+                    raise TransferError(
+                        f"the template grasps are for hand {name!r}, which is not installed; registered hands: "
+                        f"{', '.join(exc.registered) or '(none)'}. Install its plugin (see `cmt hands`)"
+                    ) from exc
+                raise
+        return self._hands[name]
+
+    @property
+    def num_points(self) -> int:
+        return int(self.config.num_points or self.model.config.num_points)
+
+    def load_object(self, obj, *, scale: float = 1.0, what: str = "target") -> ObjectCloud:
+        """An :class:`ObjectCloud` of N points from a path, a trimesh, an (M, 3) array or a cloud."""
+        n = self.num_points
+        seed = self.config.seed
+        if isinstance(obj, ObjectCloud):
+            cloud = obj
+        elif isinstance(obj, (str, os.PathLike)):
+            cloud = ObjectCloud.from_file(obj, n, scale=scale, seed=seed)
+        elif hasattr(obj, "faces") and hasattr(obj, "vertices"):
+            cloud = ObjectCloud.from_mesh(obj, n, scale=scale, seed=seed)
+        else:
+            arr = np.asarray(obj, dtype=np.float64)
+            if arr.ndim != 2 or arr.shape[1] not in (3, 6):
+                raise MeshError(f"{what} object: expected a path, a mesh or an (M, 3) array, got shape {arr.shape}")
+            self._check_cloud_size(arr.shape[0], what)
+            cloud = ObjectCloud.from_points(arr[:, :3], arr[:, 3:] if arr.shape[1] == 6 else None, n, scale=scale, seed=seed)
+        if cloud.mesh is None:
+            m = cloud.cloud_points.shape[0] if cloud.cloud_points is not None else cloud.num_points
+            self._check_cloud_size(m, what)
+        if cloud.num_points != n:
+            idx = torch.from_numpy(np.random.default_rng(seed).choice(cloud.num_points, n, replace=cloud.num_points < n))
+            cloud = ObjectCloud(cloud.points[idx], cloud.normals[idx], cloud.mesh, cloud.source, cloud.scale,
+                                cloud.cloud_points, cloud.cloud_normals)
+        return cloud if cloud.points.device == self.device else cloud.to(self.device)
+
+    @staticmethod
+    def _check_cloud_size(m: int, what: str) -> None:
+        if m < MIN_TARGET_POINTS:
+            raise MeshError(
+                f"the {what} point cloud has {m} points; the transfer needs at least {MIN_TARGET_POINTS} "
+                "surface points (a denser scan, or a mesh)"
+            )
+
+    def check_task(self, task: str) -> TaskMatch | None:
+        """Warn (:class:`~cmt_core.transfer.tasks.UnknownTaskWarning`) for a task the model
+        was not trained on; ``None`` for a model that ignores the text."""
+        if not self.model.config.ablation.use_text:
+            return None
+        if self._matcher is None:
+            self._matcher = TaskMatcher(self.model.text_encoder)
+        return self._matcher.check(task)
+
+    # ------------------------------------------------------------------ stages
+    def template_maps(self, grasps: GraspSet, cloud: ObjectCloud) -> dict[str, Tensor]:
+        """Maps of every grasp of ``grasps`` on ``cloud``: contact (K, N), part (K, N), direction (K, N, 3)."""
+        from ..maps import maps_from_hand
+
+        hand = self.hand(grasps.hand, role="template")
+        poses = grasps.poses(hand)
+        if poses.shape[0] == 0:
+            raise TransferError(f"{grasps.path or 'the template grasp file'} holds no grasps")
+        with torch.no_grad():
+            state = hand.forward(poses.to(self.device))
+            maps = maps_from_hand(hand, state, cloud.points, cloud.normals)
+        if float(maps.contact.max()) < 0.5:
+            warnings.warn(
+                "the template grasps barely touch the template object (max contact "
+                f"{float(maps.contact.max()):.2f}); is the template object the one the grasps were made on?",
+                stacklevel=2,
+            )
+        return {"contact": maps.contact.float(), "part": maps.part.long(), "direction": maps.direction.float()}
+
+    def sample_maps(self, template_cloud: ObjectCloud, tmaps: dict[str, Tensor], target: ObjectCloud, task: str,
+                    indices: Tensor, generator: torch.Generator) -> dict[str, Tensor]:
+        """Target maps for each row of ``indices`` (template grasp per sample), in batches."""
+        cfg = self.config
+        model = self.model
+        text = model.encode_text([task]) if model.config.ablation.use_text else None
+        out: dict[str, list[Tensor]] = {"contact": [], "part": [], "direction": []}
+        tp = template_cloud.points.float()
+        ap = target.points.float()
+        for start in range(0, indices.numel(), cfg.batch_size):
+            idx = indices[start : start + cfg.batch_size].to(self.device)
+            b = idx.numel()
+            got = model.sample(
+                tp[None].expand(b, -1, -1), tmaps["contact"][idx], tmaps["part"][idx], tmaps["direction"][idx],
+                ap[None].expand(b, -1, -1), text_embedding=text, sampler=cfg.sampler, steps=cfg.steps, eta=cfg.eta,
+                generator=generator,
+            )
+            for k in out:
+                out[k].append(got[k])
+        return {k: torch.cat(v) for k, v in out.items()}
+
+    # ------------------------------------------------------------------ end to end
+    def run(
+        self,
+        template_grasps: str | Path | GraspSet,
+        target_object,
+        task: str,
+        *,
+        hand: str | None = None,
+        template_object=None,
+        num: int | None = None,
+        target_scale: float = 1.0,
+        template_scale: float | None = None,
+        simulate: bool = False,
+        simulator: str | None = None,
+        protocol: str = "lift",
+        trials: int | None = None,
+        workers: int = 1,
+        progress: bool = False,
+    ) -> TransferResult:
+        """Transfer ``template_grasps`` (a grasp file of any registered hand) onto
+        ``target_object`` (mesh or point cloud path, trimesh, (M, 3) array or ObjectCloud)
+        for ``task``, as ``num`` grasps of ``hand`` (default: the template's hand).
+
+        ``template_object``: the template's object (default: the mesh the grasp file names).
+        ``simulate``: also run ``simulator`` (default: the best available) with ``protocol``.
+        """
+        from ..recovery.from_maps import build_targets
+        from ..recovery.recover import GraspRecovery
+
+        cfg = self.config
+        num = int(num or cfg.num)
+        if num < 1:
+            raise TransferError(f"num must be at least 1, got {num}")
+        if not isinstance(task, str) or not task.strip():
+            raise TransferError("the task text is empty; describe the task, e.g. 'hold the mug by its handle'")
+        grasps = template_grasps if isinstance(template_grasps, GraspSet) else load_grasp_file(template_grasps)
+        template_hand = self.hand(grasps.hand, role="template")
+        target_hand = self.hand(hand or grasps.hand)
+        if template_object is None:
+            template_object = grasps.object_path()
+            if template_object is None:
+                raise TransferError(
+                    f"{grasps.path or 'the template grasp file'} names no object mesh; pass the template object"
+                )
+            if template_scale is None:
+                template_scale = grasps.object_scale
+        timings: dict[str, float] = {s: 0.0 for s in STAGES if s != "simulation"}
+        match = self.check_task(task)
+
+        with _timed(timings, "maps"):
+            tcloud = self.load_object(template_object, scale=template_scale or 1.0, what="template")
+            target = self.load_object(target_object, scale=target_scale, what="target")
+            tmaps = self.template_maps(grasps, tcloud)
+        k = tmaps["contact"].shape[0]
+        indices = torch.arange(num) % k
+        generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
+        with _timed(timings, "sampling"):
+            sampled = self.sample_maps(tcloud, tmaps, target, task, indices, generator)
+
+        with _timed(timings, "filter"):
+            targets, fres = build_targets(
+                target_hand, target.points, target.normals, sampled["contact"], sampled["part"], sampled["direction"],
+                use_filter=cfg.use_filter, filter_config=cfg.filter,
+            )
+        rcfg = cfg.recovery if cfg.recovery.progress == progress else _with(cfg.recovery, progress=progress)
+        with _timed(timings, "recovery"):  # includes the target's signed-distance grid (cached per cloud)
+            sdf = target.sdf("grid", resolution=cfg.sdf_resolution)
+            rec = GraspRecovery(target_hand, rcfg).recover(targets, sdf)
+
+        with _timed(timings, "metrics"):
+            metrics = self._metrics(target_hand, rec, target, sdf, sampled, targets, fres, indices)
+
+        sim_results = None
+        sim_name = None
+        if simulate:
+            sim_results, sim_name = self._simulate(target_hand, rec.poses, target, simulator, protocol, trials, workers, timings)
+            for m, r in zip(metrics, sim_results):
+                m["sim_success"] = bool(r.success)
+                m["sim_trial_rate"] = float(r.success_rate)
+
+        settings = {
+            "sampler": cfg.sampler,
+            "sampler_steps": cfg.steps,
+            "num_points": self.num_points,
+            "robust_filter": cfg.use_filter,
+            "recovery_steps": rcfg.steps,
+            "recovery_restarts": rcfg.restarts,
+            "seed": cfg.seed,
+            "checkpoint": str(self.checkpoint_path) if self.checkpoint_path else None,
+        }
+        return TransferResult(
+            hand=target_hand,
+            poses=rec.poses.detach(),
+            metrics=metrics,
+            target=target,
+            maps={k2: v.detach().cpu().numpy() for k2, v in sampled.items()},
+            template_maps={
+                "points": tcloud.points.cpu().numpy(),
+                "normals": tcloud.normals.cpu().numpy(),
+                **{k2: v.cpu().numpy() for k2, v in tmaps.items()},
+            },
+            task=task,
+            task_match=match,
+            template_hand=template_hand.name,
+            template_indices=indices.numpy(),
+            timings=timings,
+            simulation=sim_results,
+            simulator=sim_name,
+            settings=settings,
+        )
+
+    def _metrics(self, hand, rec, target: ObjectCloud, sdf, sampled, targets, fres, indices) -> list[dict]:
+        from ..maps import maps_from_hand
+        from ..metrics import evaluate_grasps
+
+        cfg = self.config
+        with torch.no_grad():
+            state = hand.forward(rec.poses)
+            got = maps_from_hand(hand, state, target.points, target.normals)
+            ref = sampled["contact"].to(got.contact)
+            gm = evaluate_grasps(hand, state, target.points, sdf, contact=got.contact, reference_contact=ref)
+        rows = gm.to_dicts()
+        in_contact = (sampled["contact"] >= cfg.filter.min_contact).sum(1).cpu()
+        reliable = targets.reliable.sum(1).cpu() if targets.reliable is not None else in_contact
+        for i, row in enumerate(rows):
+            row["energy"] = float(rec.energy[i])
+            row["template_grasp"] = int(indices[i])
+            row["contact_points"] = int(in_contact[i])
+            row["reliable_points"] = int(reliable[i])
+            row["reliable_fraction"] = float(reliable[i]) / max(1, int(in_contact[i]))
+            if fres is not None:
+                row["valid_parts"] = int(fres.part_valid[i].sum())
+            row["ok"] = bool(row.get("penetration_mm", math.inf) <= cfg.max_penetration_mm)
+        return rows
+
+    def _simulate(self, hand, poses, target: ObjectCloud, simulator, protocol, trials, workers, timings):
+        from ..cli.simulators import choose_simulator
+        from ..sim.parallel import EvaluationJob, evaluate_parallel
+
+        if target.mesh is None:
+            raise TransferError(
+                "simulation needs the target's mesh, and the target is a point cloud; run without --simulate "
+                "or pass a mesh"
+            )
+        spec, note = choose_simulator(self.registry, simulator)
+        if note:
+            warnings.warn(note, stacklevel=3)
+        job = EvaluationJob(hand=hand.name, simulator=spec.name, protocol=protocol, seed=self.config.seed, trials=trials)
+        with _timed(timings, "simulation"):
+            results = evaluate_parallel(self.registry, job, poses.detach().cpu(), target.mesh, workers=workers,
+                                        hand=hand if workers <= 1 else None)
+        return results, spec.name
+
+
+def _with(cfg, **changes):
+    from dataclasses import replace
+
+    return replace(cfg, **changes)
+
+
+def transfer(template_grasps, target_object, task: str, *, hand: str | None = None, num: int = 8,
+             checkpoint: str | Path | None = None, device: str = "cpu", **kwargs) -> TransferResult:
+    """One-call form of :meth:`TransferPipeline.run` with the shipped (or named) model."""
+    pipe = TransferPipeline(checkpoint=checkpoint, device=device, config=TransferConfig(num=num))
+    return pipe.run(template_grasps, target_object, task, hand=hand, num=num, **kwargs)
+
+
+__all__: Sequence[str] = ("TransferPipeline", "TransferResult", "TransferError", "transfer", "STAGES")

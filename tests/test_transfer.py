@@ -1,0 +1,245 @@
+"""End-to-end transfer: pipeline stages, files, cross-hand targets, bad input, CLI.
+
+A tiny untrained model keeps these fast: they check the plumbing (shapes, ranges, files,
+errors, determinism), not the quality of the maps; the shipped model's figures live in
+``benchmarks/bench_transfer.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from cmt_core.cli import main as cmt_main
+from cmt_core.diffusion import CascadedTransferModel, ModelConfig
+from cmt_core.diffusion.checkpoint import save_checkpoint
+from cmt_core.errors import CheckpointError, CmtError, MeshError
+from cmt_core.grasp_file import load_grasp_file
+from cmt_core.maps.io import load_maps
+from cmt_core.plugins import build_registry
+from cmt_core.transfer import (
+    STAGES,
+    DeviceUnavailableError,
+    TransferConfig,
+    TransferError,
+    TransferPipeline,
+    UnknownTaskWarning,
+    resolve_device,
+)
+from cmt_core.transfer.assets import DEMO_HANDS, template_grasp_file
+from cmt_core.transfer.demo import DEMO_TASK, demo_objects
+
+N = 256
+HANDS = build_registry().hand_names()
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    torch.manual_seed(0)
+    return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny", CascadedTransferModel(ModelConfig.tiny()), step=0)
+
+
+@pytest.fixture(scope="module")
+def mugs(tmp_path_factory):
+    return demo_objects(tmp_path_factory.mktemp("mugs"))
+
+
+def small_config(**kw) -> TransferConfig:
+    return TransferConfig(num_points=N, **kw).with_recovery(steps=15, restarts=1)
+
+
+@pytest.fixture(scope="module")
+def pipe(tiny_checkpoint):
+    return TransferPipeline(checkpoint=tiny_checkpoint, config=small_config())
+
+
+def test_shipped_templates_exist_and_load():
+    registry = build_registry()
+    for hand_name in DEMO_HANDS:
+        path = template_grasp_file(hand_name)
+        assert path is not None, f"no shipped template for {hand_name}"
+        gs = load_grasp_file(path)
+        hand = registry.load_hand(hand_name)
+        poses = gs.poses(hand)  # joints by name, within limits
+        assert poses.shape[0] >= 1 and torch.isfinite(poses).all()
+        assert gs.object_mesh == "template_mug.ply"
+
+
+@pytest.mark.parametrize("hand", HANDS)
+def test_transfer_to_every_registered_hand(pipe, mugs, hand, tmp_path):
+    template_mesh, target_mesh = mugs
+    result = pipe.run(template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, hand=hand,
+                      template_object=template_mesh, num=2)
+    h = result.hand
+    assert h.name == hand and result.template_hand == "shadowhand"
+    assert result.poses.shape == (2, h.pose_dim) and torch.isfinite(result.poses).all()
+    assert result.maps["contact"].shape == (2, N)
+    assert result.maps["contact"].min() >= 0 and result.maps["contact"].max() <= 1
+    assert result.maps["part"].shape == (2, N) and result.maps["part"].min() >= 0 and result.maps["part"].max() < 16
+    d = result.maps["direction"]
+    assert d.shape == (2, N, 3) and np.allclose(np.linalg.norm(d, axis=-1), 1.0, atol=1e-4)
+    assert set(result.timings) == set(STAGES) - {"simulation"} and all(v >= 0 for v in result.timings.values())
+    for row in result.metrics:
+        for key in ("contact_error", "penetration_mm", "coverage", "energy", "reliable_fraction"):
+            assert np.isfinite(row[key]), key
+        assert 0 <= row["reliable_fraction"] <= 1
+    grasp_path, maps_path = result.save(tmp_path / f"mug_{hand}.json")
+    gs = load_grasp_file(grasp_path)
+    assert gs.hand == hand and len(gs.grasps) == 2 and gs.task == DEMO_TASK
+    assert torch.allclose(gs.poses(h).double(), result.poses.double().cpu(), atol=1e-5)
+    assert gs.object_path().resolve() == target_mesh.resolve()
+    saved = load_maps(maps_path)
+    assert saved["contact"].shape == (2, N) and saved["points"].shape == (N, 3)
+    assert saved["template_contact"].shape[1] == N
+
+
+def test_same_seed_same_grasps(tiny_checkpoint, mugs):
+    template_mesh, target_mesh = mugs
+    runs = [
+        TransferPipeline(checkpoint=tiny_checkpoint, config=small_config(seed=3)).run(
+            template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, hand="inspire", template_object=template_mesh, num=2
+        )
+        for _ in range(2)
+    ]
+    assert np.array_equal(runs[0].maps["part"], runs[1].maps["part"])
+    assert torch.allclose(runs[0].poses, runs[1].poses)
+
+
+def test_batches_cover_every_sample(tiny_checkpoint, mugs):
+    """num above batch_size: samples are drawn in several batches, template grasps cycle."""
+    template_mesh, target_mesh = mugs
+    p = TransferPipeline(checkpoint=tiny_checkpoint, config=small_config(batch_size=2))
+    result = p.run(template_grasp_file("mano"), target_mesh, DEMO_TASK, template_object=template_mesh, num=5)
+    k = len(load_grasp_file(template_grasp_file("mano")).grasps)
+    assert result.maps["contact"].shape == (5, N)
+    assert list(result.template_indices) == [i % k for i in range(5)]
+
+
+def test_point_cloud_target(pipe, mugs, tmp_path):
+    template_mesh, target_mesh = mugs
+    import trimesh
+
+    pts = trimesh.load(target_mesh, force="mesh").sample(3000, return_index=False)
+    np.savez(tmp_path / "cloud.npz", points=pts)
+    result = pipe.run(template_grasp_file("shadowhand"), tmp_path / "cloud.npz", DEMO_TASK, hand="mano",
+                      template_object=template_mesh, num=1)
+    assert result.poses.shape[0] == 1 and result.target.mesh is None
+    with pytest.raises(TransferError, match="needs the target's mesh"):
+        pipe.run(template_grasp_file("shadowhand"), tmp_path / "cloud.npz", DEMO_TASK, hand="mano",
+                 template_object=template_mesh, num=1, simulate=True)
+
+
+def test_too_few_target_points(pipe, mugs):
+    with pytest.raises(MeshError, match="at least 256"):
+        pipe.run(template_grasp_file("shadowhand"), np.random.default_rng(0).normal(size=(40, 3)) * 0.03, DEMO_TASK,
+                 template_object=mugs[0], num=1)
+
+
+def test_template_of_uninstalled_hand(pipe, mugs, tmp_path):
+    doc = json.loads(template_grasp_file("shadowhand").read_text())
+    doc["hand"] = "allegro"
+    bad = tmp_path / "allegro.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(TransferError, match="allegro.*not installed.*shadowhand"):
+        pipe.run(bad, mugs[1], DEMO_TASK, template_object=mugs[0], num=1)
+
+
+def test_unknown_target_hand_lists_registered(pipe, mugs):
+    with pytest.raises(CmtError, match="registered hands"):
+        pipe.run(template_grasp_file("shadowhand"), mugs[1], DEMO_TASK, hand="no_such_hand", template_object=mugs[0])
+
+
+def test_unknown_task_warns_but_runs(tiny_checkpoint, mugs):
+    from cmt_core.transfer.tasks import TaskMatcher
+
+    p = TransferPipeline(checkpoint=tiny_checkpoint, config=small_config())
+    assert p.check_task("Hold the mug by its handle.").known  # catalogue text, any case
+    matcher = TaskMatcher(p.model.text_encoder, ["hold the mug by its handle", "pour from the teapot"], threshold=0.9)
+    assert matcher.match("pour from the teapot").similarity == 1.0
+    with pytest.warns(UnknownTaskWarning, match="resembles none"):
+        m = matcher.check("qwzx vbnm")
+    assert not m.known and m.similarity < 0.9
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = p.run(template_grasp_file("shadowhand"), mugs[1], "qwzx vbnm", template_object=mugs[0], num=1)
+    assert result.poses.shape[0] == 1
+
+
+def test_missing_and_corrupt_checkpoint(tmp_path, tiny_checkpoint, mugs):
+    with pytest.raises(CheckpointError, match="cmt train"):
+        TransferPipeline(checkpoint=tmp_path / "nowhere").model
+    import shutil
+
+    bad = tmp_path / "bad"
+    shutil.copytree(tiny_checkpoint, bad)
+    weights = bad / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[:100])
+    with pytest.raises(CheckpointError, match="corrupt"):
+        TransferPipeline(checkpoint=bad).model
+
+
+def test_gpu_requested_without_one():
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a GPU")
+    with pytest.raises(DeviceUnavailableError, match="--device cpu"):
+        resolve_device("cuda")
+    with pytest.raises(DeviceUnavailableError):
+        TransferPipeline(device="cuda:0")
+    assert resolve_device("auto").type == "cpu"
+
+
+def test_cli_transfer_json(tiny_checkpoint, mugs, tmp_path, capsys):
+    out = tmp_path / "cli" / "mug_inspire.json"
+    rc = cmt_main([
+        "transfer", "--template", str(template_grasp_file("shadowhand")), "--template-object", str(mugs[0]),
+        "--object", str(mugs[1]), "--task", DEMO_TASK, "--hand", "inspire", "--num", "2", "--points", str(N),
+        "--steps", "10", "--restarts", "1", "--checkpoint", str(tiny_checkpoint), "--out", str(out),
+        "--simulate", "--simulator", "geometry", "--trials", "2", "--json", "--no-progress",
+    ])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["hand"] == "inspire" and summary["grasps"] == 2 and summary["simulator"] == "geometry"
+    assert summary["simulation"]["grasps"] == 2
+    gs = load_grasp_file(out)
+    assert all("sim_success" in g.metrics for g in gs.grasps)
+    assert (tmp_path / "cli" / "mug_inspire.maps.npz").is_file()
+
+
+def test_cli_transfer_missing_checkpoint_says_how(mugs, tmp_path, capsys):
+    rc = cmt_main([
+        "transfer", "--template", str(template_grasp_file("shadowhand")), "--object", str(mugs[1]),
+        "--task", DEMO_TASK, "--checkpoint", str(tmp_path / "none"), "--out", str(tmp_path / "x.json"),
+    ])
+    assert rc == 1
+    assert "cmt train" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_demo_writes_grasps_and_pictures(tiny_checkpoint, tmp_path):
+    from cmt_core.transfer.demo import run_demo
+
+    demo = run_demo("gripper3" if "gripper3" in HANDS else "inspire", tmp_path / "demo", num=2, checkpoint=tiny_checkpoint,
+                    config=small_config(), simulate=True, simulator="geometry", progress=False)
+    s = demo.result.summary()
+    assert s["grasps"] == 2 and s["simulation"]["grasps"] == 2
+    assert s["template_hand"] == ("shadowhand" if s["hand"] == "gripper3" else s["hand"])
+    pngs = [p for p in demo.files["pictures"] if p.endswith(".png")]
+    assert len(pngs) >= 2 and any(p.endswith(".html") for p in demo.files["pictures"])
+    import matplotlib.image as mpimg
+
+    for p in pngs:
+        img = mpimg.imread(p)
+        assert img.ndim == 3 and img.shape[0] > 100 and img[..., :3].std() > 0.02  # not blank
+    html = open([p for p in demo.files["pictures"] if p.endswith(".html")][0]).read()
+    assert "http://" not in html and "https://" not in html
+
+
+def test_cli_demo_unknown_hand(capsys, tmp_path):
+    rc = cmt_main(["demo", "--hand", "allegro", "--out", str(tmp_path / "d")])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "allegro" in err and "shadowhand" in err
