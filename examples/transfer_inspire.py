@@ -1,0 +1,38 @@
+"""Inspire → Inspire: the shipped Inspire template on the template mug, transferred
+to a novel generated mug (instance 7, unseen in training), simulated, saved.
+
+    python examples/transfer_inspire.py --out examples_out/inspire --num 8
+
+The Inspire hand has 6 actuated joints and two-phalanx fingers; its plugin labels each
+link's points with canonical parts, so the same maps drive it as drive a five-finger hand.
+
+Without a shipped Inspire template, the ShadowHand one drives it (cross-embodiment).
+Another category or task: ``--category bowl --task 'hold the bowl from the side'``; your own
+object: ``--object my_mug.obj``; no simulation: ``--no-simulate``. Writes
+``<out>/<object>_inspire.json`` (grasp file, with per-grasp metrics) and ``.maps.npz``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import _common
+
+HAND = "inspire"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _common.parser(__doc__).parse_args(argv)
+    template, template_object = _common.template(HAND, args)
+    target = _common.target(args)
+    result = _common.pipeline(args).run(
+        template, target, _common.task(args), hand=HAND, template_object=template_object,
+        num=args.num, simulate=args.simulate, simulator=args.simulator,
+    )
+    _common.print_table([_common.summary_row(result)])
+    _common.save(result, args.out / f"{target.stem}_{HAND}.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
