@@ -1,0 +1,157 @@
+"""What a benchmark run covers (``cmt bench --profile``), and how hard it works per grasp.
+
+A profile fixes the categories (seen / unseen, paper A.4), the tasks and novel target
+instances per category, the grasps per (method, object) cell, the simulator trials, the
+settings of the analytical baseline and of the transfer (sampler and recovery), the
+ground-truth dataset it builds (:class:`~cmt_core.data.dataset.DatasetProfile`), and a time
+budget the run is expected to stay within (seconds of one process, all cells).
+
+**Novel instances.** The shipped model is trained on target instances 1..3 of every seen
+category (the ``default`` dataset profile; ``full`` uses 1..20); the benchmark's targets
+are generator seeds ``first_target_seed`` onward (1000+), never seen in training. The
+template is instance 0, as in training.
+
+Measured costs (``quick`` sizing; ShadowHand, CPU-sized model of 1.8 M parameters,
+N = 1024, one torch thread, on the shared 2-core development machine under a load
+average of ~5 from concurrent dataset builds):
+
+=========================================================  ===================
+stage                                                      seconds
+=========================================================  ===================
+transfer, 2 grasps (DDIM-50 sampling 6.1, recovery 200      ~17 (+ ~9 one-off
+steps x 4 restarts 10.3, maps and metrics 0.8)              text-encoder load)
+SAPIEN ``lift``, 3 trials                                   ~2.0 per grasp
+SAPIEN ``six_directions`` (6 trials)                        ~3-4 per grasp
+geometry simulator (either protocol)                        ~0.2 per grasp
+analytical synthesis, 8 restarts x 150 steps                ~10-20 per object
+ground-truth data item (template + 1 target, geometry)      ~30-60
+=========================================================  ===================
+
+``quick`` then has 3 data items and 24 cells of 2 grasps (12 main-table cells, 2
+robust-filter ablation cells, 6 cross-embodiment cells (1 object x 2 hands x 3 methods),
+4 real-object cells): about 3 items x 45 s + 24 cells x ~28 s ≈ 13-14 min in one process; shard it over both cores
+(``--shard 0/2`` and ``--shard 1/2`` in parallel, then ``cmt bench --merge``) for ~7 min.
+The measured wall time of a run is written in its report.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+
+from ..data.dataset import DatasetProfile
+from ..synthesis.config import SynthesisConfig
+
+#: the template hand of the cross-embodiment table (and of the shipped model's data)
+TEMPLATE_HAND = "shadowhand"
+
+
+@dataclass(frozen=True)
+class TransferSettings:
+    """Sampling and recovery of the transfer methods (nn_transfer, ours_contact, ours)."""
+
+    sampler_steps: int | None = None  #: DDIM steps (None: the sampler's default, 50)
+    recovery_steps: int = 200  #: paper: ~200
+    recovery_restarts: int = 4  #: the pipeline's default
+    num_points: int | None = None  #: points the model sees (None: the model's own)
+
+
+@dataclass(frozen=True)
+class BenchProfile:
+    """One benchmark size; see the module docstring for the measured costs."""
+
+    name: str
+    seen: tuple[str, ...]  #: seen categories (Tables 1-3)
+    unseen: tuple[str, ...]  #: unseen categories (Table 2)
+    tasks: int  #: tasks per category (table order of :mod:`cmt_core.data.tasks`)
+    targets: int  #: novel target instances per category
+    grasps: int  #: grasps per (method, object, task) cell
+    hands: tuple[str, ...]  #: hands of the per-embodiment tables (``--hands`` overrides)
+    cross_hands: tuple[str, ...]  #: ShadowHand templates → these hands
+    cross_objects: int  #: seen objects (first in category order) of the cross-embodiment table (0: none)
+    real_objects: int  #: real YCB objects at most (0: none), from the covered categories
+    lift_trials: int  #: lift protocol trials per grasp (paper: 10)
+    protocols: tuple[str, ...]  #: simulator protocols; the first is the table's SR
+    data: DatasetProfile  #: the ground-truth dataset the run builds
+    analytical: SynthesisConfig  #: the analytical baseline's synthesis settings
+    transfer: TransferSettings = field(default_factory=TransferSettings)
+    ablation_objects: int = 0  #: seen objects per hand for Table 3 (0: all seen targets)
+    first_target_seed: int = 1000  #: generator seed of the first novel target instance
+    eval_points: int = 2048  #: object points of penetration / contact-error evaluation
+    seed: int = 0  #: root of every per-cell seed
+    bootstrap: int = 1000  #: bootstrap resamples of the mean confidence intervals
+    budget_s: float = 900.0  #: expected wall time of one unsharded run (seconds)
+    device: str = "cpu"
+
+    @property
+    def categories(self) -> tuple[str, ...]:
+        return tuple(self.seen) + tuple(self.unseen)
+
+    def describe(self) -> dict:
+        d = asdict(self)
+        d["data"] = self.data.describe()
+        d["analytical"].pop("progress", None)
+        return d
+
+    def with_(self, **changes) -> "BenchProfile":
+        return replace(self, **changes)
+
+
+def _data(name: str, categories, targets: int, tasks: int, grasps: int, n: int, synth: SynthesisConfig,
+          refine_steps: int, refine_copies: int) -> DatasetProfile:
+    return DatasetProfile(name=f"bench-{name}", categories=tuple(categories), targets=targets, tasks=tasks, grasps=grasps,
+                          num_points=n, synthesis=synth, refine_steps=refine_steps, refine_copies=refine_copies)
+
+
+#: categories whose ShadowHand template synthesis succeeds at the quick settings (measured:
+#: cylinder_bottle, hammer 2/2 template grasps, knife 1/2; mug, bowl and cup kept none)
+_QUICK_SEEN = ("cylinder_bottle", "hammer")
+_QUICK_UNSEEN = ("knife",)
+_QUICK_SYNTH = SynthesisConfig(steps=150, restarts=8, max_rounds=2, trials=3)
+
+_SEEN16 = ("binoculars", "bottle", "camera", "cylinder_bottle", "eyeglasses", "frying_pan", "hammer", "light_bulb",
+           "lotion_pump", "mouse", "mug", "pen", "phone", "power_drill", "screwdriver", "teapot")
+_UNSEEN8 = ("bowl", "cup", "flashlight", "game_controller", "headphones", "knife", "trigger_sprayer", "wineglass")
+_DEFAULT_SEEN = ("bottle", "hammer", "mug", "power_drill", "screwdriver", "teapot")
+_DEFAULT_UNSEEN = ("bowl", "cup", "knife", "wineglass")
+
+PROFILES: dict[str, BenchProfile] = {
+    # ~15 min on 2 CPU cores (sized from the measurements above); the README's figures
+    "quick": BenchProfile(
+        name="quick", seen=_QUICK_SEEN, unseen=_QUICK_UNSEEN, tasks=1, targets=1, grasps=2,
+        hands=("shadowhand",), cross_hands=("inspire", "mano"), cross_objects=1, real_objects=1,
+        lift_trials=3, protocols=("lift", "six_directions"),
+        data=_data("quick", _QUICK_SEEN + _QUICK_UNSEEN, 1, 1, 2, 1024, _QUICK_SYNTH, 60, 2),
+        analytical=SynthesisConfig(steps=150, restarts=8, max_rounds=1, trials=3),
+        transfer=TransferSettings(recovery_steps=200, recovery_restarts=4),
+        eval_points=1024, budget_s=900.0,
+    ),
+    # a workstation afternoon (~4 h on 8 cores, sharded): 10 categories, all three hands
+    "default": BenchProfile(
+        name="default", seen=_DEFAULT_SEEN, unseen=_DEFAULT_UNSEEN, tasks=2, targets=3, grasps=5,
+        hands=("shadowhand", "inspire", "mano"), cross_hands=("inspire", "mano"), cross_objects=12, real_objects=8,
+        lift_trials=10, protocols=("lift", "six_directions"),
+        data=_data("default", _DEFAULT_SEEN + _DEFAULT_UNSEEN, 3, 2, 5, 2048,
+                   SynthesisConfig(steps=200, restarts=12, max_rounds=2, trials=5), 80, 2),
+        analytical=SynthesisConfig(steps=200, restarts=16, max_rounds=1, trials=5),
+        ablation_objects=12, budget_s=4 * 8 * 3600.0,
+    ),
+    # the paper's scale: 24 categories, every task, 10 novel instances, 5 grasps (GPU / cluster; shard it)
+    "full": BenchProfile(
+        name="full", seen=_SEEN16, unseen=_UNSEEN8, tasks=4, targets=10, grasps=5,
+        hands=("shadowhand", "inspire", "mano"), cross_hands=("inspire", "mano"), cross_objects=96, real_objects=24,
+        lift_trials=10, protocols=("lift", "six_directions"),
+        data=_data("full", _SEEN16 + _UNSEEN8, 10, 4, 8, 2048,
+                   SynthesisConfig(steps=300, restarts=32, max_rounds=3), 150, 4),
+        analytical=SynthesisConfig(steps=300, restarts=32, max_rounds=1),
+        budget_s=200 * 3600.0, device="cpu",
+    ),
+}
+
+
+def get_profile(name: str) -> BenchProfile:
+    from ..errors import CmtError
+
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise CmtError(f"unknown benchmark profile {name!r}; choose one of {', '.join(PROFILES)}") from None
