@@ -7,12 +7,14 @@ lazily by the functions that need them.
 from .errors import (
     CheckpointError,
     CmtError,
+    DatasetError,
     DescriptionError,
     GraspFileError,
     JointLimitError,
     MeshError,
     MissingDependencyError,
     PluginError,
+    SynthesisError,
     UnknownHandError,
     UnknownSimulatorError,
 )
@@ -26,6 +28,7 @@ __version__ = "0.1.0"
 __all__ = [
     "CheckpointError",
     "CmtError",
+    "DatasetError",
     "DescriptionError",
     "GraspFileError",
     "HandModel",
@@ -38,9 +41,24 @@ __all__ = [
     "PART_NAMES",
     "PalmFrame",
     "PluginError",
+    "SynthesisError",
+    "TransferConfig",
+    "TransferPipeline",
     "SimulatorSpec",
     "UnknownHandError",
     "UnknownSimulatorError",
     "build_registry",
     "hookimpl",
 ]
+
+
+#: names resolved on first use, so that ``import cmt_core`` stays light
+_LAZY = {"TransferPipeline": "cmt_core.transfer", "TransferConfig": "cmt_core.transfer"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'cmt_core' has no attribute {name!r}")

@@ -67,6 +67,15 @@ class CheckpointError(CmtError):
     """A model checkpoint is missing, corrupt, or does not match the configuration."""
 
 
+class SynthesisError(CmtError):
+    """Grasps cannot be synthesised as asked: no usable contact points, a task region the
+    hand cannot reach, parts the object lacks."""
+
+
+class DatasetError(CmtError):
+    """A dataset build cannot proceed: bad profile, shard, output folder or input meshes."""
+
+
 class MissingDependencyError(CmtError, ImportError):
     """An optional dependency is not installed; the message names the extra to install."""
 

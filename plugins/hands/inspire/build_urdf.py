@@ -311,6 +311,8 @@ def inertial(shapes, mass: float) -> tuple[np.ndarray, np.ndarray]:
 
 # ----------------------------------------------------------------------------- writing
 def _f(v: float) -> str:
+    if abs(v) < 1e-15:  # round-off of zero: keep the file independent of the numpy/BLAS version
+        return "0"
     s = f"{v:.6g}"
     return "0" if s == "-0" else s
 

@@ -224,7 +224,14 @@ def link_kind(link: str) -> str:
 
 
 # ============================================================================ writing
+#: magnitudes below this are round-off of zero (e.g. products of inertia of symmetric links),
+#: written as 0 so the file does not change with the numpy/BLAS version that computed it
+_ZERO = 1e-15
+
+
 def _num(v: float) -> str:
+    if abs(v) < _ZERO:
+        return "0"
     s = f"{v:.10g}"
     return "0" if s in ("-0", "0") else s
 
