@@ -187,6 +187,10 @@ class TransformersTextEncoder(_CachedEncoder):
         if self._model is not None:
             return
         transformers = self._transformers()
+        try:  # no "Loading weights" bar for a small frozen encoder
+            transformers.utils.logging.disable_progress_bar()
+        except AttributeError:  # pragma: no cover - older transformers
+            pass
         try:
             self._tokenizer = transformers.AutoTokenizer.from_pretrained(
                 self.path, local_files_only=not self.allow_download

@@ -81,6 +81,17 @@ HAND_GROUPS = [1, 1, 1, 0]  #: hand links: one shared ignore bit (g2) → no sel
 OBJECT_GROUPS = [1, 1, 0, 0]
 
 
+def import_sapien():
+    """``import sapien`` without its warning about a missing system Vulkan library: cmt
+    builds CPU-physics scenes with no render system, so Vulkan is never used."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*libvulkan.*")
+        import sapien
+    return sapien
+
+
 @dataclass(frozen=True)
 class SapienConfig:
     friction: float = 0.5
@@ -203,8 +214,7 @@ class SapienSimulator(GraspSimulator):
     def build_scene(self, mount, root, start, target, parts, R, T_hand) -> "TrialScene":
         """A fresh scene: hand at joint values ``start`` driven to ``target`` (both by name),
         root at ``R @ T_hand``, object (convex ``parts``) at ``R``; nothing stepped yet."""
-        import sapien
-
+        sapien = import_sapien()
         cfg = self.config
         sapien.physx.set_scene_config(
             gravity=np.array([0.0, 0.0, -GRAVITY], dtype=np.float32),
