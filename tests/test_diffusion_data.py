@@ -156,3 +156,16 @@ def test_split_holds_out_whole_objects(pairs_dir):
     assert sorted(train + val) == [0, 1, 2, 3] and train and val
     assert not {data.object_id(i) for i in train} & {data.object_id(i) for i in val}
     assert split_by_object(data, 0.5, seed=0) == (train, val)
+
+
+def test_find_pairs_in_several_folders(tmp_path):
+    from cmt_core.diffusion.data import MapPairError, find_map_pair_files
+
+    for sub in ("a", "b/c"):
+        (tmp_path / sub).mkdir(parents=True)
+        (tmp_path / sub / "p.npz").write_bytes(b"")
+    (tmp_path / "one.npz").write_bytes(b"")
+    got = find_map_pair_files([tmp_path / "a", tmp_path / "b", tmp_path / "one.npz", tmp_path / "a"])
+    assert got == [tmp_path / "a" / "p.npz", tmp_path / "b" / "c" / "p.npz", tmp_path / "one.npz"]
+    with pytest.raises(MapPairError, match="does not exist"):
+        find_map_pair_files([tmp_path / "missing"])

@@ -186,7 +186,8 @@ def write_map_pair(
 
 
 def find_map_pair_files(source: str | Path | Sequence[str | Path]) -> list[Path]:
-    """``.npz`` files of a directory (recursive, sorted), one file, or a list of files."""
+    """``.npz`` files of a directory (recursive, sorted), one file, or a list of either
+    (directories expanded in place, order kept, duplicates dropped)."""
     if isinstance(source, (str, Path)):
         root = Path(source)
         if root.is_dir():
@@ -197,13 +198,18 @@ def find_map_pair_files(source: str | Path | Sequence[str | Path]) -> list[Path]
         if root.is_file():
             return [root]
         raise MapPairError(f"{str(root)!r} does not exist")
-    files = [Path(p) for p in source]
-    for p in files:
-        if not p.is_file():
-            raise MapPairError(f"map pair file {str(p)!r} does not exist")
+    files: list[Path] = []
+    for entry in source:
+        p = Path(entry)
+        if p.is_dir():
+            files.extend(find_map_pair_files(p))
+        elif p.is_file():
+            files.append(p)
+        else:
+            raise MapPairError(f"map pair file or folder {str(p)!r} does not exist")
     if not files:
         raise MapPairError("no map pair files given")
-    return files
+    return list(dict.fromkeys(files))
 
 
 def _resample(n: int, num: int | None, rng: np.random.Generator) -> np.ndarray | None:
