@@ -33,7 +33,7 @@ def parser(doc: str, *, target: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto (default cpu)")
     p.add_argument("--points", type=int, metavar="N", help="object points N (default: the model's)")
     p.add_argument("--steps", type=int, default=200, help="grasp recovery steps (default 200)")
-    p.add_argument("--restarts", type=int, default=4, help="grasp recovery restarts per grasp (default 4)")
+    p.add_argument("--restarts", type=int, default=2, help="grasp recovery restarts per grasp (default 2)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-simulate", dest="simulate", action="store_false", help="skip the simulated lift test")
     p.add_argument("--simulator", metavar="NAME", help="simulator (default: the best available; see `cmt simulators`)")

@@ -51,7 +51,7 @@ class TransferSettings:
 
     sampler_steps: int | None = None  #: DDIM steps (None: the sampler's default, 50)
     recovery_steps: int = 200  #: paper: ~200
-    recovery_restarts: int = 4  #: the pipeline's default
+    recovery_restarts: int = 2  #: the pipeline's default
     num_points: int | None = None  #: points the model sees (None: the model's own)
 
 
@@ -122,7 +122,7 @@ PROFILES: dict[str, BenchProfile] = {
         lift_trials=3, protocols=("lift", "six_directions"),
         data=_data("quick", _QUICK_SEEN + _QUICK_UNSEEN, 1, 1, 2, 1024, _QUICK_SYNTH, 60, 2),
         analytical=SynthesisConfig(steps=150, restarts=8, max_rounds=1, trials=3),
-        transfer=TransferSettings(recovery_steps=200, recovery_restarts=4),
+        transfer=TransferSettings(recovery_steps=200, recovery_restarts=2),
         eval_points=1024, budget_s=900.0,
     ),
     # a workstation afternoon (~4 h on 8 cores, sharded): 10 categories, all three hands

@@ -34,7 +34,7 @@ def register(sub) -> None:
     p.add_argument("--sampler-steps", type=int, metavar="S", help="denoising steps (default: 50 for ddim, T for ddpm)")
     p.add_argument("--points", type=int, metavar="N", help="object points (default: the model's)")
     p.add_argument("--steps", type=int, default=200, help="recovery steps (default 200)")
-    p.add_argument("--restarts", type=int, default=4, help="recovery restarts per grasp (default 4)")
+    p.add_argument("--restarts", type=int, default=2, help="recovery restarts per grasp (default 2)")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--simulate", action="store_true", help="evaluate the grasps in the default simulator")
     p.add_argument("--simulator", metavar="NAME", help="simulator for --simulate (default: best available)")

@@ -30,6 +30,7 @@ from typing import Any, Mapping
 import torch
 
 from ..errors import CheckpointError
+from ..grasp_file import file_mode
 from .config import ModelConfig
 from .model import CascadedTransferModel
 from .text import TextEncoderLike
@@ -83,7 +84,9 @@ def save_checkpoint(
     tmp.mkdir()
     state = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
     weights = tmp / WEIGHTS
-    save_file(state, str(weights.with_name(weights.name + ".part")), metadata={"format": FORMAT, "step": str(step)})
+    part = weights.with_name(weights.name + ".part")
+    save_file(state, str(part), metadata={"format": FORMAT, "step": str(step)})
+    os.chmod(part, file_mode())  # safetensors creates the file owner-only
     os.replace(weights.with_name(weights.name + ".part"), weights)
     meta = {
         "format": FORMAT,

@@ -13,9 +13,10 @@ from ..robust_filter import FilterConfig
 MIN_TARGET_POINTS = 256
 
 #: recovery settings of the pipeline: fewer restarts than :class:`RecoveryConfig`'s default
-#: (8), because the transferred maps already fix where each part goes; measured with
-#: ``benchmarks/bench_transfer.py`` (figures in the README)
-PIPELINE_RECOVERY = RecoveryConfig(steps=200, restarts=4)
+#: (8), because the transferred maps already fix where each part goes. Measured on 16
+#: ShadowHand demo grasps (one thread): 2 restarts 1.18 s per grasp, mean energy 0.908;
+#: 4 restarts 1.89 s, 0.889 (``benchmarks/bench_transfer.py``, figures in the README)
+PIPELINE_RECOVERY = RecoveryConfig(steps=200, restarts=2)
 
 
 @dataclass(frozen=True)

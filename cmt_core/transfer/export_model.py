@@ -20,6 +20,7 @@ from pathlib import Path
 
 def export_checkpoint(run: str | Path, dest: str | Path) -> Path:
     from ..diffusion.checkpoint import CONFIG, WEIGHTS, load_checkpoint, resolve_checkpoint
+    from ..grasp_file import file_mode
 
     src = resolve_checkpoint(run)
     load_checkpoint(src)  # refuse a corrupt or mismatched checkpoint before shipping it
@@ -28,7 +29,8 @@ def export_checkpoint(run: str | Path, dest: str | Path) -> Path:
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     for name in (WEIGHTS, CONFIG):
-        shutil.copy2(src / name, tmp / name)
+        shutil.copyfile(src / name, tmp / name)
+        os.chmod(tmp / name, file_mode())
     history = []
     metrics = Path(run) / "metrics.jsonl"
     if metrics.is_file():
