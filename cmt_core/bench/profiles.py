@@ -118,7 +118,7 @@ PROFILES: dict[str, BenchProfile] = {
     # ~15 min on 2 CPU cores (sized from the measurements above); the README's figures
     "quick": BenchProfile(
         name="quick", seen=_QUICK_SEEN, unseen=_QUICK_UNSEEN, tasks=1, targets=1, grasps=2,
-        hands=("shadowhand",), cross_hands=("inspire", "mano"), cross_objects=1, real_objects=1,
+        hands=("shadowhand", "inspire", "mano"), cross_hands=("inspire", "mano"), cross_objects=1, real_objects=1,
         lift_trials=3, protocols=("lift", "six_directions"),
         data=_data("quick", _QUICK_SEEN + _QUICK_UNSEEN, 1, 1, 2, 1024, _QUICK_SYNTH, 60, 2),
         analytical=SynthesisConfig(steps=150, restarts=8, max_rounds=1, trials=3),
