@@ -131,6 +131,20 @@ def print_table(rows: list[dict]) -> None:
         print("  ".join(str(r[c]).ljust(width[c]) for c in cols))
 
 
+def transfer_and_report(pipe: TransferPipeline, args, hand: str, template_hand: str | None = None):
+    """The template of ``template_hand`` (default ``hand``) → grasps of ``hand`` on the
+    target the options name; prints the summary row, saves, and returns the result."""
+    grasps, grasps_object = template(template_hand or hand, args)
+    obj = target(args)
+    result = pipe.run(
+        grasps, obj, task(args), hand=hand, template_object=grasps_object,
+        num=args.num, simulate=args.simulate, simulator=args.simulator,
+    )
+    print_table([summary_row(result)])
+    save(result, args.out / f"{obj.stem}_{hand}.json")
+    return result
+
+
 def save(result, path: Path) -> None:
     """Write the grasp file and its maps, and say where."""
     grasps, maps = result.save(path)

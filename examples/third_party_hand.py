@@ -25,14 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     pipe = _common.pipeline(args)
     if HAND not in pipe.registry.hand_names():
         raise SystemExit(f"the {HAND} plugin is not installed: pip install -e examples/hand_plugin")
-    template, template_object = _common.template(TEMPLATE_HAND, args)
-    target = _common.target(args)
-    result = pipe.run(
-        template, target, _common.task(args), hand=HAND, template_object=template_object,
-        num=args.num, simulate=args.simulate, simulator=args.simulator,
-    )
-    _common.print_table([_common.summary_row(result)])
-    _common.save(result, args.out / f"{target.stem}_{HAND}.json")
+    _common.transfer_and_report(pipe, args, HAND, TEMPLATE_HAND)
     return 0
 
 

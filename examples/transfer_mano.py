@@ -23,14 +23,7 @@ HAND = "mano"
 
 def main(argv: list[str] | None = None) -> int:
     args = _common.parser(__doc__).parse_args(argv)
-    template, template_object = _common.template(HAND, args)
-    target = _common.target(args)
-    result = _common.pipeline(args).run(
-        template, target, _common.task(args), hand=HAND, template_object=template_object,
-        num=args.num, simulate=args.simulate, simulator=args.simulator,
-    )
-    _common.print_table([_common.summary_row(result)])
-    _common.save(result, args.out / f"{target.stem}_{HAND}.json")
+    _common.transfer_and_report(_common.pipeline(args), args, HAND)
     return 0
 
 

@@ -81,7 +81,9 @@ def run(args) -> int:
     grasp_path, maps_path = result.save(args.out)
     pictures = []
     if args.pictures:
-        pictures = write_pictures(result, grasp_path)
+        from ..viz import render_transfer_result
+
+        pictures = render_transfer_result(result, grasp_path.with_name(grasp_path.stem + "_pictures"))
     summary = result.summary()
     summary["files"] = {"grasps": str(grasp_path), "maps": str(maps_path), "pictures": [str(p) for p in pictures]}
     if args.json:
@@ -89,58 +91,6 @@ def run(args) -> int:
         return 0
     print_summary(summary)
     return 0
-
-
-def write_pictures(result, grasp_path) -> list:
-    """PNGs and the HTML viewer of a transfer, in ``<stem>_pictures/``."""
-    from pathlib import Path
-
-    from ..viz import save_grasp_figure, save_html, save_transfer_figure
-
-    grasp_path = Path(grasp_path)
-    out = grasp_path.with_name(grasp_path.stem + "_pictures")
-    out.mkdir(parents=True, exist_ok=True)
-    tm, am = result.template_maps, result.maps
-    k0 = int(result.template_indices[0])
-    written = [
-        save_transfer_figure(
-            out / "maps.png",
-            {"points": tm["points"], "contact": tm["contact"][k0], "part": tm["part"][k0], "direction": tm["direction"][k0]},
-            {"points": result.target.points.cpu().numpy(), "contact": am["contact"][0], "part": am["part"][0],
-             "direction": am["direction"][0]},
-            title=f"{result.task!r}: template ({result.template_hand}) → target",
-        )
-    ]
-    order = sorted(range(result.num), key=lambda i: result.metrics[i].get("energy", 0.0))
-    scenes = []
-    pts = result.target.points.cpu().numpy()
-    for rank, i in enumerate(order[:3]):
-        written.append(
-            save_grasp_figure(out / f"grasp_{i}.png", result.hand, result.poses[i], pts, object_contact=am["contact"][i])
-        )
-    written.append(save_html(out / "viewer.html", _scenes(result, order[:4])))
-    return [Path(p) for p in written]
-
-
-def _scenes(result, indices) -> list[dict]:
-    import numpy as np
-    import torch
-
-    from ..viz import PART_COLOURS
-
-    pts = result.target.points.cpu().numpy()
-    grey = np.full((len(pts), 3), 0.7)
-    scenes = []
-    with torch.no_grad():
-        for i in indices:
-            state = result.hand.forward(result.poses[i : i + 1])
-            hp = state.surface_points[0].cpu().numpy()
-            hc = np.asarray(PART_COLOURS, dtype=float)[result.hand.surface_parts.cpu().numpy()][:, :3]
-            contact = result.maps["contact"][i][:, None]
-            oc = grey * (1 - contact) + np.array([0.9, 0.1, 0.1]) * contact
-            scenes.append({"name": f"{result.hand.name} grasp {i}", "points": np.concatenate([pts, hp]),
-                           "colors": np.concatenate([oc, hc])})
-    return scenes
 
 
 def print_summary(s: dict) -> None:

@@ -73,8 +73,7 @@ def run_demo(
 
     out = Path(out)
     registry = build_registry()
-    if hand not in registry.hand_names():
-        registry.load_hand(hand)  # raises UnknownHandError listing the registered hands
+    registry.hand_spec(hand)  # an unknown hand fails here, listing the registered ones, before any file is written
     template_hand = hand if template_grasp_file(hand) is not None else FALLBACK_TEMPLATE_HAND
     grasps = template_grasp_file(template_hand)
     if grasps is None:
@@ -95,7 +94,7 @@ def run_demo(
     files = {"grasps": str(grasp_path), "maps": str(maps_path), "template": str(grasps),
              "template_object": str(template_mesh), "target_object": str(target_mesh), "pictures": []}
     if pictures:
-        from ..cli.transfer import write_pictures
+        from ..viz import render_transfer_result
 
-        files["pictures"] = [str(p) for p in write_pictures(result, grasp_path)]
+        files["pictures"] = [str(p) for p in render_transfer_result(result, grasp_path.with_name(grasp_path.stem + "_pictures"))]
     return DemoRun(result=result, out=out, files=files)

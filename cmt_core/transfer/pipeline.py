@@ -30,7 +30,7 @@ import os
 import time
 import warnings
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -45,6 +45,8 @@ from .config import MIN_TARGET_POINTS, TransferConfig
 from .model_store import load_transfer_model, resolve_device
 from .tasks import TaskMatch, TaskMatcher
 
+#: object clouds from files kept per pipeline (a template and a few targets)
+CLOUD_CACHE = 4
 STAGES = ("maps", "sampling", "filter", "recovery", "metrics", "simulation")
 
 
@@ -191,6 +193,9 @@ class TransferPipeline:
         self.registry = registry
         self._hands: dict[str, Any] = {}
         self._matcher: TaskMatcher | None = None
+        #: clouds loaded from files, by (path, mtime, scale, N, seed): repeated runs on one
+        #: object (several hands, benchmarks) reuse its points and signed-distance grid
+        self._clouds: dict[tuple, ObjectCloud] = {}
 
     # ------------------------------------------------------------------ resources
     @property
@@ -226,7 +231,13 @@ class TransferPipeline:
         if isinstance(obj, ObjectCloud):
             cloud = obj
         elif isinstance(obj, (str, os.PathLike)):
-            cloud = ObjectCloud.from_file(obj, n, scale=scale, seed=seed)
+            path = Path(obj)
+            key = (str(path.resolve()), path.stat().st_mtime_ns if path.exists() else None, float(scale), n, seed)
+            if key not in self._clouds:
+                if len(self._clouds) >= CLOUD_CACHE:
+                    self._clouds.pop(next(iter(self._clouds)))  # the oldest
+                self._clouds[key] = self._finish_cloud(ObjectCloud.from_file(obj, n, scale=scale, seed=seed), what)
+            return self._clouds[key]
         elif hasattr(obj, "faces") and hasattr(obj, "vertices"):
             cloud = ObjectCloud.from_mesh(obj, n, scale=scale, seed=seed)
         else:
@@ -235,6 +246,11 @@ class TransferPipeline:
                 raise MeshError(f"{what} object: expected a path, a mesh or an (M, 3) array, got shape {arr.shape}")
             self._check_cloud_size(arr.shape[0], what)
             cloud = ObjectCloud.from_points(arr[:, :3], arr[:, 3:] if arr.shape[1] == 6 else None, n, scale=scale, seed=seed)
+        return self._finish_cloud(cloud, what)
+
+    def _finish_cloud(self, cloud: ObjectCloud, what: str) -> ObjectCloud:
+        """Size check, exactly N points (resampled when needed), on the pipeline's device."""
+        n, seed = self.num_points, self.config.seed
         if cloud.mesh is None:
             m = cloud.cloud_points.shape[0] if cloud.cloud_points is not None else cloud.num_points
             self._check_cloud_size(m, what)
@@ -366,7 +382,7 @@ class TransferPipeline:
                 target_hand, target.points, target.normals, sampled["contact"], sampled["part"], sampled["direction"],
                 use_filter=cfg.use_filter, filter_config=cfg.filter,
             )
-        rcfg = cfg.recovery if cfg.recovery.progress == progress else _with(cfg.recovery, progress=progress)
+        rcfg = replace(cfg.recovery, progress=progress)
         with _timed(timings, "recovery"):  # includes the target's signed-distance grid (cached per cloud)
             sdf = target.sdf("grid", resolution=cfg.sdf_resolution)
             rec = GraspRecovery(target_hand, rcfg).recover(targets, sdf)
@@ -454,12 +470,6 @@ class TransferPipeline:
             results = evaluate_parallel(self.registry, job, poses.detach().cpu(), target.mesh, workers=workers,
                                         hand=hand if workers <= 1 else None)
         return results, spec.name
-
-
-def _with(cfg, **changes):
-    from dataclasses import replace
-
-    return replace(cfg, **changes)
 
 
 def transfer(template_grasps, target_object, task: str, *, hand: str | None = None, num: int = 8,

@@ -14,7 +14,7 @@ from .camera import VIEWS, Camera
 from .colours import CONTACT_CMAP, PART_COLOURS
 from .html import save_html
 from .pictures import save_grasp_figure, save_map_figure, save_transfer_figure
-from .render import PictureError, render_grasp_file, render_maps_file, render_transfer_files
+from .render import PictureError, render_grasp_file, render_maps_file, render_transfer_files, render_transfer_result
 
 __all__ = [
     "CONTACT_CMAP",
@@ -25,6 +25,7 @@ __all__ = [
     "render_grasp_file",
     "render_maps_file",
     "render_transfer_files",
+    "render_transfer_result",
     "save_grasp_figure",
     "save_html",
     "save_map_figure",

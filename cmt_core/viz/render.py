@@ -230,3 +230,35 @@ def render_transfer_files(
     if html:
         written.append(save_html(out_dir / f"{stem}.html", scenes, title=f"{files[0].name} → {files[1].name}"))
     return written
+
+
+# ----------------------------------------------------------------------------- transfers
+def render_transfer_result(result, out_dir: str | os.PathLike, *, max_grasps: int = 3, html: bool = True) -> list[Path]:
+    """Pictures of a :class:`~cmt_core.transfer.TransferResult` in ``out_dir``: the template
+    and target maps side by side (``maps.png``, first sample), the ``max_grasps`` grasps of
+    lowest recovery energy on the target (``grasp_<i>.png``) and an HTML viewer of them."""
+    from .html import save_html
+    from .pictures import save_grasp_figure, save_transfer_figure
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tm, am = result.template_maps, result.maps
+    k0 = int(result.template_indices[0])
+    points = _numpy(result.target.points)
+    written = [
+        save_transfer_figure(
+            out / "maps.png",
+            {"points": tm["points"], "contact": tm["contact"][k0], "part": tm["part"][k0], "direction": tm["direction"][k0]},
+            {"points": points, "contact": am["contact"][0], "part": am["part"][0], "direction": am["direction"][0]},
+            title=f"{result.task!r}: template ({result.template_hand}) → target",
+        )
+    ]
+    best = sorted(range(result.num), key=lambda i: result.metrics[i].get("energy", 0.0))[:max_grasps]
+    for i in best:
+        written.append(save_grasp_figure(out / f"grasp_{i}.png", result.hand, result.poses[i], points,
+                                         object_contact=am["contact"][i]))
+    if html:
+        scenes = [grasp_scene(result.hand, result.poses[i], points, am["contact"][i], name=f"{result.hand.name} grasp {i}")
+                  for i in best]
+        written.append(save_html(out / "viewer.html", scenes))
+    return [Path(p) for p in written]
