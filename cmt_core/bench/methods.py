@@ -104,11 +104,10 @@ def _template(ctx, cell):
 
 
 def _recover(ctx, hand, cloud, contact, part=None, direction=None, *, use_filter=True):
-    from ..recovery.from_maps import build_targets
-    from ..recovery.recover import GraspRecovery
+    from ..recovery.from_maps import recover_from_maps
 
-    targets, _ = build_targets(hand, cloud.points, cloud.normals, contact, part, direction, use_filter=use_filter)
-    return GraspRecovery(hand, ctx.recovery_config).recover(targets, cloud.sdf("grid"))
+    return recover_from_maps(hand, cloud.sdf("grid"), cloud.points, cloud.normals, contact, part, direction,
+                             config=ctx.recovery_config, use_filter=use_filter)
 
 
 def align_clouds(src: np.ndarray, dst: np.ndarray, iterations: int = 15) -> tuple[np.ndarray, np.ndarray]:
