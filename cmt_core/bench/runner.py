@@ -20,13 +20,12 @@ Layout under ``OUT``::
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import sys
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
