@@ -271,3 +271,12 @@ def test_point_cloud_object_uses_point_sdf(tmp_path):
     assert d[0] < -0.03 and d[1] > 0.02
     with pytest.raises(MeshError, match="no mesh"):
         cloud.sdf("mesh")
+
+
+def test_grid_sdf_gradient_is_that_of_its_interpolant():
+    """The saved gradient equals finite differences of the grid's own values (float64)."""
+    mesh = trimesh.creation.cylinder(radius=0.03, height=0.10, sections=48)
+    grid = GridSDF(MeshSDF(mesh), mesh.bounds, resolution=24, dtype=torch.float64)
+    q = ((torch.rand(300, 3, generator=torch.Generator().manual_seed(0), dtype=torch.float64) - 0.5) * 0.3)
+    q.requires_grad_(True)  # inside the box and up to ~10 cm outside it
+    assert torch.autograd.gradcheck(grid, (q,), eps=1e-7, atol=1e-5)

@@ -97,8 +97,9 @@ def test_round_trip_from_perturbed_start(name):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="known gap: ShadowHand maps recovered with Inspire/MANO reach a contact error of "
-    "0.15-0.20 (target 0.1) from the palm-aligned template start; see the issue notes",
+    reason="known gap: this ShadowHand power grasp recovered with Inspire / MANO (8 restarts x "
+    "200 steps) reaches a contact error of 0.22 / 0.15 (target 0.1), and fingertips stay 6-18 mm "
+    "off; long runs (32 restarts x 1000 steps, all points, 10x contact weight) reach 0.16 / 0.09",
 )
 @pytest.mark.parametrize("target", [n for n in ("inspire", "mano") if n in HANDS])
 def test_across_hands(target):

@@ -180,9 +180,12 @@ class ArticulatedHand(HandModel):
         T = self.link_transforms(pose)  # (B, L, 4, 4)
         b = T.shape[0]
         Tb = T[:, self._block_links]  # (B, L', 4, 4)
-        Rt = Tb[..., :3, :3].transpose(-1, -2)
-        pts = (self._block_points @ Rt + Tb[..., None, :3, 3]).reshape(b, -1, 3)[:, self._block_flat]
-        nrm = (self._block_normals @ Rt).reshape(b, -1, 3)[:, self._block_flat]
+        R = Tb[..., :3, :3]
+        # one matrix product per block, all poses at once (einsum batches over blocks, which
+        # is several times faster on CPUs than B·L' tiny products, backward included)
+        pts = (torch.einsum("lsj,blij->blsi", self._block_points, R) + Tb[..., None, :3, 3]).reshape(b, -1, 3)
+        pts = pts.index_select(1, self._block_flat)
+        nrm = torch.einsum("lsj,blij->blsi", self._block_normals, R).reshape(b, -1, 3).index_select(1, self._block_flat)
         Tk = T[:, self._kp_links]
         kps = (Tk[..., :3, :3] * self._kp_local[None, :, None, :]).sum(-1) + Tk[..., :3, 3]
         centres = torch.einsum("jp,bpc->bjc", self._part_average, pts)

@@ -13,8 +13,8 @@ Three implementations share one interface (:class:`ObjectSDF`):
   differentiable w.r.t. the query points; its gradient is the unit vector away from the closest
   surface point (the true SDF gradient).
 - :class:`GridSDF`: a dense grid sampled once from a :class:`MeshSDF`, read by trilinear
-  interpolation (``torch.nn.functional.grid_sample``): pure torch, so it stays on the GPU and
-  costs one kernel per call. Less accurate near thin parts and sharp edges (see
+  interpolation from a table of cell corners (one row gather per point, its exact gradient
+  saved for the backward pass): pure torch, so it also runs on the GPU. Less accurate near thin parts and sharp edges (see
   ``benchmarks/bench_sdf.py``). Outside the grid the value is the grid value at the clamped
   point plus the distance to the grid box: continuous and positive.
 - :class:`PointCloudSDF` (objects known only as points with normals): an implicit moving
@@ -328,38 +328,40 @@ class GridSDF:
 
         # coarse level, evaluated everywhere; its nodes span the same box
         coarse_counts = [max(4, (c - 1) // 4 + 1) for c in counts]
-        coarse = evaluate(nodes(coarse_counts)).reshape(*coarse_counts)
-        self._vol = coarse.permute(2, 1, 0).contiguous()[None, None]
         self.lo, self.hi = lo.float(), hi.float()
+        self._set_nodes(evaluate(nodes(coarse_counts)).reshape(*coarse_counts))
         fine_nodes = nodes(counts)
         estimate = self._lookup(fine_nodes)
         coarse_diag = float(((self.hi - self.lo) / torch.tensor([c - 1 for c in coarse_counts])).norm())
         band = estimate.abs() < 2 * coarse_diag
         values = estimate.clone()
         values[band] = evaluate(fine_nodes[band])
-        vol = values.reshape(*counts)
         self.exact_fraction = float(band.float().mean())  #: share of fine nodes evaluated exactly
-        # grid_sample wants (N, C, D, H, W) with x indexing W: permute (X, Y, Z) → (Z, Y, X)
-        self._vol = vol.permute(2, 1, 0).contiguous()[None, None]
+        self._set_nodes(values.reshape(*counts))
         self.to(device)
-        self._vol = self._vol.to(dtype)
+        self._cells = self._cells.to(dtype)
         self.dtype = dtype
+
+    def _set_nodes(self, values: Tensor) -> None:
+        """Store an (X, Y, Z) grid of node values as a table of cells: row (i, j, k) holds
+        the 8 corner values of cell [i, i+1] × [j, j+1] × [k, k+1], corner (dx, dy, dz) at
+        column dx + 2 dy + 4 dz, so a lookup reads one contiguous row."""
+        v = values.float()
+        self._counts = tuple(int(c) for c in v.shape)
+        corners = [v[dx : v.shape[0] - 1 + dx, dy : v.shape[1] - 1 + dy, dz : v.shape[2] - 1 + dz]
+                   for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)]
+        self._cells = torch.stack(corners, dim=-1).reshape(-1, 8).contiguous().to(self.lo.device)
 
     def to(self, device: str | torch.device) -> "GridSDF":
         self.device = torch.device(device)
-        self._vol = self._vol.to(self.device)
+        self._cells = self._cells.to(self.device)
         self.lo = self.lo.to(self.device)
         self.hi = self.hi.to(self.device)
         return self
 
     def _lookup(self, flat: Tensor) -> Tensor:
         lo, hi = self.lo.to(flat.device, flat.dtype), self.hi.to(flat.device, flat.dtype)
-        inside = torch.maximum(torch.minimum(flat, hi), lo)
-        outside = (flat - inside).norm(dim=-1)
-        u = (inside - lo) / (hi - lo) * 2 - 1  # [-1, 1], (x, y, z) order as grid_sample wants
-        val = F.grid_sample(self._vol.to(flat.device, flat.dtype), u.view(1, -1, 1, 1, 3), mode="bilinear",
-                            padding_mode="border", align_corners=True).view(-1)
-        return val + outside
+        return _GridLookup.apply(flat, self._cells.to(flat.device, flat.dtype), lo, hi, self._counts)
 
     def query(self, points: Tensor) -> SDFQuery:
         points = _check_points(points)
@@ -376,6 +378,54 @@ class GridSDF:
     def __call__(self, points: Tensor) -> Tensor:
         points = _check_points(points)
         return self._lookup(points.reshape(-1, 3)).reshape(points.shape[:-1])
+
+
+class _GridLookup(torch.autograd.Function):
+    """Signed distance from a node grid at (M, 3) points → (M,).
+
+    Inside the grid's box: trilinear interpolation. Outside: the value at the nearest
+    point of the box plus the distance to it (continuous, positive). ``cells``: (cells, 8)
+    corner values (see :meth:`GridSDF._set_nodes`); ``counts``: node counts (X, Y, Z).
+
+    One row gather per point gives the value and its exact gradient (the derivative of
+    the trilinear interpolant, as ``grid_sample``'s backward computes it; outside the box,
+    that of the clamped lookup plus the unit vector away from the box), saved for the
+    backward pass. On CPUs this is several times faster than ``grid_sample`` forward and
+    backward with autograd through the clamping, on the batches recovery uses.
+    """
+
+    @staticmethod
+    def forward(ctx, points: Tensor, cells: Tensor, lo: Tensor, hi: Tensor, counts: tuple[int, int, int]) -> Tensor:
+        inside = torch.maximum(torch.minimum(points, hi), lo)
+        away = points - inside
+        outside = away.norm(dim=-1)
+        size = torch.tensor(counts, dtype=points.dtype, device=points.device) - 1
+        g = (inside - lo) / (hi - lo) * size  # node coordinates, in [0, count − 1]
+        cell = torch.minimum(g.floor(), size - 1).clamp_min(0)
+        f = g - cell
+        c = cell.long()
+        row = (c[:, 0] * (counts[1] - 1) + c[:, 1]) * (counts[2] - 1) + c[:, 2]
+        v = cells.index_select(0, row)  # (M, 8), corner (dx, dy, dz) at dx + 2 dy + 4 dz
+        fx, fy, fz = f[:, 0:1], f[:, 1:2], f[:, 2:3]
+        ex = v[:, 1::2] - v[:, 0::2]  # (M, 4): x-differences of the 4 x-edges, corners (dy, dz)
+        x = v[:, 0::2] + fx * ex
+        ey = x[:, 1::2] - x[:, 0::2]  # (M, 2): y-differences, corners dz
+        y = x[:, 0::2] + fy * ey
+        ez = y[:, 1] - y[:, 0]
+        value = y[:, 0] + fz[:, 0] * ez + outside
+        if ctx.needs_input_grad[0]:
+            ex = ex[:, 0::2] + fy * (ex[:, 1::2] - ex[:, 0::2])
+            gx = ex[:, 0] + fz[:, 0] * (ex[:, 1] - ex[:, 0])
+            gy = ey[:, 0] + fz[:, 0] * (ey[:, 1] - ey[:, 0])
+            grad = torch.stack([gx, gy, ez], dim=-1) * (size / (hi - lo))  # per metre
+            grad = torch.where(away == 0, grad, 0.0) + away / outside.clamp_min(1e-12)[:, None]
+            ctx.save_for_backward(grad)
+        return value
+
+    @staticmethod
+    def backward(ctx, grad_out: Tensor):
+        (gradient,) = ctx.saved_tensors  # (M, 3)
+        return grad_out[:, None] * gradient, None, None, None, None
 
 
 # ----------------------------------------------------------------------------- point-cloud SDF

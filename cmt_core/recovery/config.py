@@ -38,7 +38,7 @@ class RecoveryConfig:
     #: recovered exact maps as well or better in a sweep (benchmarks/bench_recovery.py)
     lr_final_fraction: float = 1.0
     contact_points: int = 512  #: object points used per step (all contact points, then a fixed random rest)
-    nearest_refresh: int = 10  #: steps between exhaustive nearest-hand-point searches
+    nearest_refresh: int = 20  #: steps between nearest-hand-point searches (5, 10, 20 recovered exact maps equally well)
     contact_threshold: float = 0.5  #: predicted contact above this marks a point "in contact"
     init_standoff: float = 0.02  #: initial palm offset from the Kabsch/contact fit along the palm normal (m)
     init_rotation_noise: float = 0.35  #: std of the random rotation of restarts about the fit (rad)

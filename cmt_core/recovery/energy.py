@@ -16,6 +16,7 @@ E = λ_cont·E_cont + λ_dir·E_dir + λ_h·(λ_pen·E_pen + λ_q·E_q + λ_dis�
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import torch
@@ -23,7 +24,8 @@ from torch import Tensor
 
 from ..hands.model import HandModel, HandState
 from ..parts import NUM_PARTS
-from ..maps.contact import aligned_distance, contact_from_distance, nearest_hand_point
+from ..maps.clustered_search import ClusteredNearest, clustered_search_for
+from ..maps.contact import aligned_distance, contact_from_distance
 from .config import EnergyWeights
 from .targets import RecoveryTargets
 
@@ -48,6 +50,18 @@ class EnergyTerms:
         return {k: getattr(self, k) for k in ("total", "contact", "direction", "penetration", "joint_limits", "distance")}
 
 
+_SEARCHES: "weakref.WeakKeyDictionary[HandModel, ClusteredNearest]" = weakref.WeakKeyDictionary()
+
+
+def _search_for(hand: HandModel) -> ClusteredNearest:
+    """The hand's clustered nearest-point search, built once per hand object (its surface
+    points never change; a search built on another device moves with the points)."""
+    search = _SEARCHES.get(hand)
+    if search is None or search.num_points != hand.num_surface_points:
+        search = _SEARCHES[hand] = clustered_search_for(hand)
+    return search
+
+
 class RecoveryEnergy:
     """Evaluates the energy of poses against fixed targets.
 
@@ -67,6 +81,7 @@ class RecoveryEnergy:
         self.hand = hand
         self.sdf = object_sdf
         self._nearest: Tensor | None = None
+        self._search = _search_for(hand)
         self.w = weights
         gather = lambda x: torch.gather(x, 1, point_index[..., None].expand(-1, -1, x.shape[-1])) if x.ndim == 3 else torch.gather(x, 1, point_index)
         self.points = gather(targets.points)
@@ -100,14 +115,15 @@ class RecoveryEnergy:
         """Energy of (B, 9 + D) poses.
 
         ``refresh=False`` reuses the nearest hand point of each object point found at the
-        last refresh: the assignment moves slowly over a few steps, the exhaustive search
-        is the costliest part of a step, and the gradient for a fixed assignment is exact.
+        last refresh: the assignment moves slowly over a few steps, the search (exact, by
+        :class:`~cmt_core.maps.clustered_search.ClusteredNearest`) is the costliest part of
+        a step, and the gradient for a fixed assignment is exact.
         """
         hand, w = self.hand, self.w
         state = hand.forward(pose)
         hand_pts = state.surface_points
         if refresh or self._nearest is None or self._nearest.shape[0] != pose.shape[0]:
-            self._nearest = nearest_hand_point(self.points, self.normals, hand_pts)
+            self._nearest = self._search(self.points, self.normals, hand_pts)
         dist, _ = aligned_distance(self.points, self.normals, hand_pts, nearest=self._nearest)
         c_bar = contact_from_distance(dist)
         e_cont = ((self.contact - c_bar) ** 2).sum(-1)
