@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import pytest
 import torch
 import trimesh
 
 from cmt_core.cli import main
 from cmt_core.grasp_file import GraspSet, load_grasp_file, save_grasp_file
+from cmt_core.maps import maps_from_hand
+from cmt_core.maps.io import load_maps
 from cmt_core.objects.cloud import ObjectCloud
 from cmt_core.recovery import constructive_grasp
 from cmt_core.testing import load_registered_hand
@@ -52,3 +56,34 @@ def test_maps_then_recover_with_another_hand(tmp_path, capsys):
     metrics = gs.grasps[0].metrics
     assert {"penetration_mm", "coverage", "contact_error", "energy"} <= set(metrics)
     gs.poses(load_registered_hand("inspire"))  # joints by name, within limits
+
+
+@pytest.mark.parametrize("target", ["inspire", "mano"])
+def test_shadowhand_mug_grasps_recovered_by_another_hand_touch_without_penetrating(tmp_path, target):
+    """`cmt maps` on the shipped ShadowHand mug grasps, then `cmt recover --hand H`: the
+    recovered grasps touch the mug where the maps say and penetrate it by at most 2 mm."""
+    templates = Path(__file__).resolve().parents[1] / "cmt_core" / "assets" / "templates"
+    maps = tmp_path / "maps.npz"
+    assert main(["maps", "--grasps", str(templates / "mug_hold_handle_shadowhand.json"), "--out", str(maps)]) == 0
+    out = tmp_path / f"{target}.json"
+    assert main(["recover", "--maps", str(maps), "--object", str(templates / "template_mug.ply"),
+                 "--hand", target, "--out", str(out)]) == 0
+    gs = load_grasp_file(out)
+    source = load_maps(maps)
+    hand = load_registered_hand(target)
+    poses = gs.poses(hand)
+    points = torch.as_tensor(source["points"], dtype=torch.float32)
+    normals = torch.as_tensor(source["normals"], dtype=torch.float32)
+    with torch.no_grad():
+        got = maps_from_hand(hand, hand.forward(poses), points, normals)
+    wanted = torch.as_tensor(source["contact"]) > 0.5
+    for i, grasp in enumerate(gs.grasps):
+        assert grasp.metrics["penetration_mm"] <= 2.0 and grasp.metrics["hand_in_object_mm"] <= 2.0
+        assert grasp.metrics["contact_error"] <= 0.1
+        # the recovered hand touches where the maps say: most of the maps' contact points
+        # lie within 1 cm of a point the recovered hand touches (another hand's fingers
+        # land a little apart; measured 57-100 % for these grasps)
+        touched = points[got.contact[i] > 0.5]
+        assert len(touched) > 0
+        gap = torch.cdist(points[wanted[i]], touched).min(-1).values
+        assert float((gap < 0.01).float().mean()) > 0.5

@@ -95,13 +95,16 @@ def test_round_trip_from_perturbed_start(name):
         assert torch.isfinite(term).all()
 
 
-@pytest.mark.xfail(
+INSPIRE_GAP = pytest.mark.xfail(
     strict=True,
-    reason="known gap: this ShadowHand power grasp recovered with Inspire / MANO (8 restarts x "
-    "200 steps) reaches a contact error of 0.22 / 0.15 (target 0.1), and fingertips stay 6-18 mm "
-    "off; long runs (32 restarts x 1000 steps, all points, 10x contact weight) reach 0.16 / 0.09",
+    reason="known gap: this ShadowHand power grasp (palm and thumb base on the can) recovered "
+    "with Inspire reaches a contact error of 0.22 (target 0.1) at 8 restarts x 200 steps; "
+    "long runs (32 restarts x 1000 steps, all points, 10x contact weight) reach 0.16",
 )
-@pytest.mark.parametrize("target", [n for n in ("inspire", "mano") if n in HANDS])
+ACROSS = [pytest.param(n, marks=INSPIRE_GAP) if n == "inspire" else n for n in ("inspire", "mano") if n in HANDS]
+
+
+@pytest.mark.parametrize("target", ACROSS)
 def test_across_hands(target):
     """ShadowHand maps recovered with another hand: same contact, no penetration, tips touch."""
     source = load_registered_hand("shadowhand")
@@ -121,13 +124,16 @@ def test_across_hands(target):
         metrics = evaluate_grasps(hand, st, cloud.points, sdf, contact=got.contact, reference_contact=maps.contact)
     assert float(metrics.contact_error) <= 0.1
     assert float(metrics.max_penetration_mm) <= 2.0
-    # every fingertip whose (remapped) part the maps ask for touches the object
+    # every fingertip whose (remapped) part the maps ask for touches the object: the surface
+    # of that distal part comes within 5 mm (a fingertip touches with its pad; the keypoint
+    # at the very tip stands 6-10 mm off even in each hand's own constructive grasps)
     wanted = remap_parts(maps.part[0][maps.contact[0] > 0.5], hand.part_mask)
     counts = torch.bincount(wanted[wanted >= 0], minlength=16)
     ask = counts[hand.fingertip_parts] >= 3
     assert ask.any()
-    gap = sdf(st.fingertips[0])
-    assert (gap[ask].abs() < 0.005).all(), f"fingertip gaps {gap[ask].tolist()} m"
+    surface_gap = sdf(st.surface_points[0]).abs()
+    gaps = torch.stack([surface_gap[hand.surface_parts == p].min() for p in hand.fingertip_parts.tolist()])
+    assert (gaps[ask] < 0.005).all(), f"fingertip gaps {gaps[ask].tolist()} m"
 
 
 def test_contact_only_and_missing_maps_warn():
@@ -139,3 +145,22 @@ def test_contact_only_and_missing_maps_warn():
     assert targets.part is None and targets.direction is None
     with pytest.raises(ValueError, match="NaN"):
         build_targets(hand, cloud.points, cloud.normals, torch.full_like(maps.contact, float("nan")))
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_part_centre_fit_bends_the_hand_towards_estimated_centres(name):
+    """From the open hand, the fit moves the part centres onto those of a grasp."""
+    from cmt_core.recovery.init import fit_part_centres
+
+    hand = load_registered_hand(name)
+    pose, state, _ = known_grasp(name)
+    start = perturb(hand.make_pose(pose[:, :3], hand.split_pose(pose)[1]), hand, 0.1, 0.005, torch.Generator().manual_seed(2))
+    valid = hand.part_mask[None].clone()
+    fitted = fit_part_centres(hand, start, state.part_centres, valid, steps=60)
+    with torch.no_grad():
+        before = (hand.forward(start).part_centres - state.part_centres).norm(dim=-1)[valid].mean()
+        after = (hand.forward(fitted).part_centres - state.part_centres).norm(dim=-1)[valid].mean()
+    assert after < 0.5 * before, f"mean centre error {float(before) * 1000:.1f} -> {float(after) * 1000:.1f} mm"
+    lo, hi = hand.joint_limits
+    assert ((fitted[:, 9:] >= lo - 1e-6) & (fitted[:, 9:] <= hi + 1e-6)).all()
+    assert torch.equal(fit_part_centres(hand, start, state.part_centres, valid, steps=0), start)

@@ -47,6 +47,35 @@ def kabsch_init(hand: HandModel, centres: Tensor, valid: Tensor, standoff: float
     return hand.make_pose(trans, rot), ok
 
 
+def fit_part_centres(
+    hand: HandModel, poses: Tensor, centres: Tensor, valid: Tensor, steps: int = 30,
+    lr: tuple[float, float, float] = (2e-3, 1e-2, 3e-2),
+) -> Tensor:
+    """Move poses (root and joints) so the hand's part centres reach estimated ones.
+
+    poses: (B, 9 + D); centres: (B, J, 3) estimated centres Ĵ; valid: (B, J) bool. Minimises
+    Σ_j valid_j ‖c_j(q) − Ĵ_j‖² (cm²) over the parts the hand has, with Adam at the step
+    sizes ``lr`` (translation m, 6D rotation, joints rad) and joints kept within limits.
+    Unlike :func:`kabsch_init` (a rigid fit of the open hand) this also bends the fingers
+    towards the parts the maps place, so the energy's contact term, which reaches only a
+    few centimetres, has something to work with. Returns the fitted (B, 9 + D) poses.
+    """
+    weight = (valid & hand.part_mask[None]).to(hand.dtype)
+    if steps <= 0 or not bool(weight.any()):
+        return poses
+    t, r, q = (x.detach().clone().requires_grad_(True) for x in (poses[:, :3], poses[:, 3:9], poses[:, 9:]))
+    opt = torch.optim.Adam([{"params": [t], "lr": lr[0]}, {"params": [r], "lr": lr[1]}, {"params": [q], "lr": lr[2]}])
+    for _ in range(steps):
+        opt.zero_grad(set_to_none=True)
+        state = hand.forward(torch.cat([t, r, q], dim=-1))
+        error = ((state.part_centres - centres) ** 2).sum(-1) * 1e4  # cm²
+        (error * weight).sum().backward()
+        opt.step()
+        with torch.no_grad():
+            q.copy_(hand.clamp_joints(q))
+    return torch.cat([t, r, q], dim=-1).detach()
+
+
 def frame_from_axes(normal: Tensor, finger: Tensor) -> Tensor:
     """(B, 3) palm normal and finger direction (world) → (B, 3, 3) with columns (f, n × f... )."""
     n = torch.nn.functional.normalize(normal, dim=-1)

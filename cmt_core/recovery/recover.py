@@ -17,8 +17,8 @@ from torch import Tensor
 
 from ..hands.model import HandModel
 from .config import RecoveryConfig
-from .energy import RecoveryEnergy
-from .init import approach_init, kabsch_init, perturb, roll_angles
+from .energy import CM, RecoveryEnergy
+from .init import approach_init, fit_part_centres, kabsch_init, perturb, roll_angles
 from .targets import RecoveryTargets, describe_missing, remap_parts
 
 
@@ -107,6 +107,8 @@ class GraspRecovery:
         b, r = targets.batch_size, cfg.restarts
         start = self.initial_poses(targets, init_poses, g).detach()
         rep = targets.repeat(r)
+        if cfg.centre_fit_steps > 0 and rep.part_centres is not None and rep.part_valid is not None:
+            start = fit_part_centres(hand, start, rep.part_centres, rep.part_valid, cfg.centre_fit_steps)
         index = _select_points(rep.contact, cfg.contact_points, g)
         energy = RecoveryEnergy(hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold)
 
@@ -144,7 +146,19 @@ class GraspRecovery:
             final = torch.cat([trans, rot, joints], dim=-1)
             terms, _ = energy(final)
             total = terms.total.reshape(b, r)
-            best = total.argmin(-1)
+            extra = {}
+            score = total
+            if cfg.select_object_penetration:
+                # the energy sees hand points inside the object only; a thin part (a handle)
+                # can pass between hand samples into a finger, so the restart is chosen on
+                # the energy plus that penetration (object points inside the hand, cm)
+                inside = torch.cat([
+                    torch.relu(-hand.signed_distance(hand.forward(poses), points)).sum(-1) * CM
+                    for poses, points in zip(final.split(64), energy.points.split(64))  # bounded memory
+                ])
+                extra["object_in_hand"] = inside
+                score = total + (cfg.weights.hand * cfg.weights.penetration * inside).reshape(b, r)
+            best = score.argmin(-1)
             rows = torch.arange(b, device=best.device) * r + best
             chosen = final[rows]
             # re-orthonormalise the rotation part so files hold a clean rotation
@@ -152,7 +166,7 @@ class GraspRecovery:
         return RecoveryResult(
             poses=chosen.detach(),
             energy=total.gather(1, best[:, None])[:, 0],
-            terms={k: v.reshape(b, r).gather(1, best[:, None])[:, 0] for k, v in terms.as_dict().items()},
+            terms={k: v.reshape(b, r).gather(1, best[:, None])[:, 0] for k, v in {**terms.as_dict(), **extra}.items()},
             all_energy=total,
             history=history,
         )
