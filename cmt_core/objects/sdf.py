@@ -396,15 +396,18 @@ class _GridLookup(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, points: Tensor, cells: Tensor, lo: Tensor, hi: Tensor, counts: tuple[int, int, int]) -> Tensor:
-        inside = torch.maximum(torch.minimum(points, hi), lo)
+        inside = torch.clamp(points, lo, hi)
         away = points - inside
-        outside = away.norm(dim=-1)
+        outside = torch.linalg.vector_norm(away, dim=-1)
         size = torch.tensor(counts, dtype=points.dtype, device=points.device) - 1
-        g = (inside - lo) / (hi - lo) * size  # node coordinates, in [0, count − 1]
-        cell = torch.minimum(g.floor(), size - 1).clamp_min(0)
+        g = (inside - lo) * (size / (hi - lo))  # node coordinates, in [0, count − 1]
+        cell = torch.minimum(g.floor(), size - 1).clamp_min_(0)
         f = g - cell
-        c = cell.long()
-        row = (c[:, 0] * (counts[1] - 1) + c[:, 1]) * (counts[2] - 1) + c[:, 2]
+        # row of the cell table as one matrix-vector product, exact in floating point while
+        # the table has fewer rows than the float's integer range (2^24 in float32)
+        exact = points.dtype if cells.shape[0] < 2**24 or points.dtype == torch.float64 else torch.float64
+        stride = torch.tensor([(counts[1] - 1) * (counts[2] - 1), counts[2] - 1, 1], dtype=exact, device=points.device)
+        row = (cell.to(exact) @ stride).long()
         v = cells.index_select(0, row)  # (M, 8), corner (dx, dy, dz) at dx + 2 dy + 4 dz
         fx, fy, fz = f[:, 0:1], f[:, 1:2], f[:, 2:3]
         ex = v[:, 1::2] - v[:, 0::2]  # (M, 4): x-differences of the 4 x-edges, corners (dy, dz)

@@ -63,6 +63,7 @@ def fit_part_centres(
     weight = (valid & hand.part_mask[None]).to(hand.dtype)
     if steps <= 0 or not bool(weight.any()):
         return poses
+    centres = torch.where(weight[..., None] > 0, centres, 0.0)  # invalid entries may hold anything
     t, r, q = (x.detach().clone().requires_grad_(True) for x in (poses[:, :3], poses[:, 3:9], poses[:, 9:]))
     opt = torch.optim.Adam([{"params": [t], "lr": lr[0]}, {"params": [r], "lr": lr[1]}, {"params": [q], "lr": lr[2]}])
     for _ in range(steps):
