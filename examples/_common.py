@@ -8,10 +8,10 @@ from, printing) out of them, so that each script shows only the transfer itself.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from cmt_core.transfer import TransferConfig, TransferPipeline
+from cmt_core.transfer import summary_row as transfer_summary_row
 from cmt_core.transfer.assets import template_grasp_file
 from cmt_core.transfer.demo import DEMO_TASK, FALLBACK_TEMPLATE_HAND, TARGET_SEED, demo_objects
 
@@ -105,19 +105,11 @@ def task(args) -> str:
 
 
 def summary_row(result, label: str | None = None) -> dict:
-    """One table row of a :class:`~cmt_core.transfer.TransferResult`'s summary."""
-    s = result.summary()
-    row = {
-        "hand": s["hand"],
-        "from": s["template_hand"],
-        "grasps": s["grasps"],
-        "contact err": _fmt(s["contact_error"]),
-        "pen mm": _fmt(s["penetration_mm"], ".2f"),
-        "coverage": _fmt(s["coverage"]),
-        "ok": s["ok"],
-        "SR": f'{_fmt(s["simulation"]["success"], ".2f")} ({s["simulator"]})' if "simulation" in s else "-",
-        "s/grasp": _fmt(s["seconds_per_grasp"], ".2f"),
-    }
+    """One table row of a :class:`~cmt_core.transfer.TransferResult`, optionally labelled."""
+    row = transfer_summary_row(result.summary())
+    simulator = row.pop("simulator")
+    if simulator != "-":  # one column: "SR (simulator)"
+        row["SR"] = f"{row['SR']} ({simulator})"
     return {"object": label, **row} if label is not None else row
 
 
@@ -149,7 +141,3 @@ def save(result, path: Path) -> None:
     """Write the grasp file and its maps, and say where."""
     grasps, maps = result.save(path)
     print(f"wrote {grasps} and {maps}")
-
-
-def _fmt(x, spec: str = ".3f") -> str:
-    return "-" if x is None or not math.isfinite(x) else format(x, spec)

@@ -94,25 +94,10 @@ def run(args) -> int:
 
 
 def print_summary(s: dict) -> None:
-    def f(x, spec=".3f"):
-        return "-" if x is None else format(x, spec)
+    from ..transfer import summary_row
 
-    row = {
-        "hand": s["hand"],
-        "from": s["template_hand"],
-        "grasps": s["grasps"],
-        "ok": s["ok"],
-        "contact err": f(s["contact_error"]),
-        "pen mm": f(s["penetration_mm"], ".2f"),
-        "coverage": f(s["coverage"]),
-        "s/grasp": f(s["seconds_per_grasp"], ".2f"),
-    }
-    cols = list(row)
-    if "simulation" in s:
-        sim = s["simulation"]
-        row["SR"] = f(sim.get("success"))
-        row["simulator"] = s["simulator"]
-        cols += ["SR", "simulator"]
+    row = summary_row(s)
+    cols = [c for c in row if "simulation" in s or c not in ("SR", "simulator")]
     print_table([row], cols)
     t = s["timings_s"]
     print("stages (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))

@@ -12,7 +12,7 @@ from .model_store import (
     load_transfer_model,
     resolve_device,
 )
-from .pipeline import STAGES, TransferError, TransferPipeline, TransferResult, transfer
+from .pipeline import STAGES, TransferError, TransferPipeline, TransferResult, summary_row, transfer
 from .tasks import TaskMatch, TaskMatcher, UnknownTaskWarning
 
 __all__ = [
@@ -31,5 +31,6 @@ __all__ = [
     "default_checkpoint",
     "load_transfer_model",
     "resolve_device",
+    "summary_row",
     "transfer",
 ]

@@ -155,6 +155,31 @@ class TransferResult:
         return path, maps_path
 
 
+def summary_row(summary: dict) -> dict[str, str | int]:
+    """One table row (display strings) of a :meth:`TransferResult.summary`.
+
+    Columns: hand, from, grasps, ok, contact err, pen mm, coverage, SR, simulator,
+    s/grasp; SR and simulator read "-" when the grasps were not simulated.
+    """
+
+    def fmt(x, spec: str = ".3f") -> str:
+        return "-" if x is None or not math.isfinite(x) else format(x, spec)
+
+    sim = summary.get("simulation")
+    return {
+        "hand": summary["hand"],
+        "from": summary["template_hand"],
+        "grasps": summary["grasps"],
+        "ok": summary["ok"],
+        "contact err": fmt(summary["contact_error"]),
+        "pen mm": fmt(summary["penetration_mm"], ".2f"),
+        "coverage": fmt(summary["coverage"]),
+        "SR": "-" if sim is None else fmt(sim.get("success"), ".2f"),
+        "simulator": "-" if sim is None else summary["simulator"],
+        "s/grasp": fmt(summary["seconds_per_grasp"], ".2f"),
+    }
+
+
 @contextmanager
 def _timed(timings: dict, stage: str):
     t0 = time.perf_counter()
