@@ -45,6 +45,9 @@ class ArticulatedHand(HandModel):
     """
 
     link_names: list[str]
+    #: index in ``link_names`` of a link whose transform is the root transform, or None
+    #: (then :meth:`forward` computes the root transform from the pose)
+    _root_link: int | None = None
 
     @abc.abstractmethod
     def link_transforms(self, pose: Tensor) -> Tensor:
@@ -120,7 +123,6 @@ class ArticulatedHand(HandModel):
         self._surf_local = torch.as_tensor(local_pts[chosen], dtype=self.dtype, device=self.device)
         self._surf_normal_local = torch.as_tensor(local_nrm[chosen], dtype=self.dtype, device=self.device)
         self._surf_links = torch.as_tensor(links[chosen], dtype=torch.long, device=self.device)
-        self._pack_surface_by_link()
         parts_of_link = np.full(len(self.link_names), -1)
         for link, part in link_parts.items():
             parts_of_link[index[link]] = part
@@ -145,53 +147,52 @@ class ArticulatedHand(HandModel):
         self.fingertip_parts = torch.tensor(
             [int(parts_of_link[index[keypoints[i].link]]) for i in tips], dtype=torch.long, device=self.device
         )
+        self._build_point_maps()
 
-    def _pack_surface_by_link(self) -> None:
-        """Pad the surface points into (links with points, max per link, 3) blocks.
+    def _build_point_maps(self) -> None:
+        """Sparse maps from link transforms to the points :meth:`forward` returns.
 
-        Transforming a block per link is one small matrix product per link instead of one
-        per point, which is what makes :meth:`forward` fast on CPUs.
+        Every returned point (surface point, keypoint, part centre) is a fixed combination
+        of link-transform entries: surface point p on link l is Σ_k x̃_k·T_l[:3, k] with
+        x̃ = (x, y, z, 1) its homogeneous local position, a keypoint likewise, and a part
+        centre the mean of its surface points. Stacking the transforms' top three rows as a
+        (4L, 3B) matrix turns all of them into one sparse product (4 non-zeros a row), and
+        the surface normals (x̃ = (n, 0)) into a second. On CPUs this is about twice as fast
+        forward + backward as transforming per link block, because it is a handful of
+        operations whatever the number of links.
         """
-        links = self._surf_links.cpu().tolist()
-        width = 64  # points per block; a link with more points spans several blocks
-        blocks, flat = [], []
-        start = 0
-        while start < len(links):
-            stop = start
-            while stop < len(links) and links[stop] == links[start] and stop - start < width:
-                stop += 1
-            flat.extend(range(len(blocks) * width, len(blocks) * width + stop - start))
-            blocks.append((links[start], start, stop))
-            start = stop
-        pad_pts = torch.zeros(len(blocks), width, 3, dtype=self.dtype)
-        pad_nrm = torch.zeros(len(blocks), width, 3, dtype=self.dtype)
-        for i, (_, a, z) in enumerate(blocks):
-            pad_pts[i, : z - a] = self._surf_local[a:z].cpu()
-            pad_nrm[i, : z - a] = self._surf_normal_local[a:z].cpu()
-        self._block_links = torch.tensor([blk[0] for blk in blocks], dtype=torch.long, device=self.device)
-        self._block_points = pad_pts.to(self.device)
-        self._block_normals = pad_nrm.to(self.device)
-        self._block_flat = torch.tensor(flat, dtype=torch.long, device=self.device)
+        L, P = len(self.link_names), self._surf_local.shape[0]
+        ones = torch.ones(P, 1, dtype=self.dtype, device=self.device)
+        pts = self._link_rows(self._surf_links, torch.cat([self._surf_local, ones], -1), L)
+        kps = self._link_rows(self._kp_links, torch.cat([self._kp_local, ones[: len(self._kp_links)]], -1), L)
+        centres = (self._part_average @ pts.to_dense()).to_sparse()
+        self._point_map = torch.cat([pts, kps, centres]).coalesce()  # (P + K + J, 4L)
+        self._normal_map = self._link_rows(self._surf_links, torch.cat([self._surf_normal_local, 0 * ones], -1), L)
+
+    def _link_rows(self, links: Tensor, local: Tensor, num_links: int) -> Tensor:
+        """(R,) links, (R, 4) homogeneous local coordinates → sparse (R, 4L) map rows."""
+        r = links.shape[0]
+        rows = torch.arange(r, device=self.device).repeat_interleave(4)
+        cols = (links[:, None] * 4 + torch.arange(4, device=self.device)).reshape(-1)
+        return torch.sparse_coo_tensor(torch.stack([rows, cols]), local.reshape(-1), (r, 4 * num_links), check_invariants=True).coalesce()
 
     # ------------------------------------------------------------------ forward
     def forward(self, pose: Tensor) -> HandState:
         if pose.ndim != 2 or pose.shape[1] != self.pose_dim:
             raise ValueError(f"{self.name}: pose must have shape (B, {self.pose_dim}), got {tuple(pose.shape)}")
         T = self.link_transforms(pose)  # (B, L, 4, 4)
-        b = T.shape[0]
-        Tb = T[:, self._block_links]  # (B, L', 4, 4)
-        R = Tb[..., :3, :3]
-        # one matrix product per block, all poses at once (einsum batches over blocks, which
-        # is several times faster on CPUs than B·L' tiny products, backward included)
-        pts = (torch.einsum("lsj,blij->blsi", self._block_points, R) + Tb[..., None, :3, 3]).reshape(b, -1, 3)
-        pts = pts.index_select(1, self._block_flat)
-        nrm = torch.einsum("lsj,blij->blsi", self._block_normals, R).reshape(b, -1, 3).index_select(1, self._block_flat)
-        Tk = T[:, self._kp_links]
-        kps = (Tk[..., :3, :3] * self._kp_local[None, :, None, :]).sum(-1) + Tk[..., :3, 3]
-        centres = torch.einsum("jp,bpc->bjc", self._part_average, pts)
+        b, L = T.shape[:2]
+        # rows 4l + k, columns 3b + i: entry T[b, l, i, k]
+        columns = T[:, :, :3, :].permute(1, 3, 0, 2).reshape(4 * L, 3 * b)
+        out = torch.sparse.mm(self._point_map, columns).reshape(-1, b, 3).transpose(0, 1)  # (B, P + K + J, 3)
+        p, k = self._surf_local.shape[0], self._kp_local.shape[0]
+        pts, kps, centres = out.split([p, k, NUM_PARTS], dim=1)
+        # normals on first read (grasp recovery never reads them)
+        nrm = lambda: torch.sparse.mm(self._normal_map, columns).reshape(p, b, 3).transpose(0, 1)  # noqa: E731
+        root = self.root_transform(pose) if self._root_link is None else T[:, self._root_link]
         return HandState(
             pose=pose,
-            root_transform=self.root_transform(pose),
+            root_transform=root,
             surface_points=pts,
             surface_normals=nrm,
             keypoints=kps,

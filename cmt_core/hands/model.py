@@ -52,18 +52,42 @@ class PalmFrame:
     finger: tuple[float, float, float]
 
 
+class _OnFirstRead:
+    """A dataclass field that also takes a zero-argument function, called on first read.
+
+    Lets a hand hand out a value that is costly and often unused (surface normals, which
+    grasp recovery never reads) without computing it in every forward pass. Reading the
+    field always gives the value; ``dataclasses.replace`` and ``asdict`` read it too.
+    """
+
+    def __set_name__(self, owner, name: str) -> None:
+        self._slot = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            raise AttributeError(self._slot)  # tells dataclasses the field has no default
+        value = obj.__dict__[self._slot]
+        if callable(value) and not isinstance(value, Tensor):
+            value = obj.__dict__[self._slot] = value()
+        return value
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self._slot] = value
+
+
 @dataclass
 class HandState:
     """Everything :meth:`HandModel.forward` computes for a batch of poses (world frame).
 
     The ``part_centres`` of parts the hand lacks are zeros; use
-    :attr:`HandModel.part_mask` to mask them.
+    :attr:`HandModel.part_mask` to mask them. ``surface_normals`` may be given as a
+    zero-argument function returning the tensor; it is then computed on first read.
     """
 
     pose: Tensor  #: (B, 9 + D) the pose this state was computed from
     root_transform: Tensor  #: (B, 4, 4) root link in the world
     surface_points: Tensor  #: (B, P, 3) metres
-    surface_normals: Tensor  #: (B, P, 3) unit, outward
+    surface_normals: Tensor = _OnFirstRead()  #: (B, P, 3) unit, outward
     keypoints: Tensor  #: (B, K, 3) metres
     fingertips: Tensor  #: (B, F, 3) metres
     part_centres: Tensor  #: (B, J=16, 3) centroid of each part's surface points

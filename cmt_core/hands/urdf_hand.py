@@ -1,6 +1,7 @@
 """The generic URDF hand: a description file + a URDF → a :class:`HandModel`.
 
-Forward kinematics run through pytorch-kinematics on the full joint vector; mimic joints
+Forward kinematics run on the full joint vector, by :class:`~cmt_core.hands.kinematics.LevelKinematics`
+(default) or through pytorch-kinematics' chain; mimic joints
 (from the URDF's ``<mimic>`` tags and the description's ``[mimic]`` table) are expanded
 from the D actuated joints by one linear map, so gradients flow to the actuated joints.
 """
@@ -31,10 +32,11 @@ class URDFHand(ArticulatedHand):
     device, dtype: where the tensors live (CPU by default).
     extra_mimic: further mimic rules, e.g. the optional J1/J2 coupling of a ShadowHand.
     name: override the description's name (variants of one hand).
-    fk: ``"pytorch-kinematics"`` (default: the chain pytorch-kinematics builds) or
-        ``"levels"`` (:class:`~cmt_core.hands.kinematics.LevelKinematics`, the same tree
-        evaluated breadth-first in plain torch). Both agree to float precision;
-        ``benchmarks/bench_hands.py`` times them.
+    fk: ``"levels"`` (default: :class:`~cmt_core.hands.kinematics.LevelKinematics`, the
+        tree evaluated level by level in plain torch, with the root pose folded in) or
+        ``"pytorch-kinematics"`` (the chain pytorch-kinematics builds from the same URDF).
+        Both agree to float precision (``tests/test_kinematics.py``); the levels are about
+        1.5× faster forward + backward at 64 poses (``benchmarks/bench_hands.py``).
     """
 
     backend = "urdf"
@@ -48,7 +50,7 @@ class URDFHand(ArticulatedHand):
         extra_mimic: tuple[MimicRule, ...] = (),
         name: str | None = None,
         surface_points: int | None = None,
-        fk: Literal["levels", "pytorch-kinematics"] = "pytorch-kinematics",
+        fk: Literal["levels", "pytorch-kinematics"] = "levels",
     ):
         import pytorch_kinematics as pk
 
@@ -106,6 +108,7 @@ class URDFHand(ArticulatedHand):
         self.palm = desc.palm
 
         self.link_names = list(facts.links)
+        self._root_link = self.link_names.index(facts.root_link)  # its transform is the root pose
         self._frame_indices = self.chain.get_frame_indices(*self.link_names)
         if fk not in ("levels", "pytorch-kinematics"):
             raise ValueError(f"fk must be 'levels' or 'pytorch-kinematics', got {fk!r}")
@@ -134,10 +137,9 @@ class URDFHand(ArticulatedHand):
         root = self.root_transform(pose)
         full = self.expand_joints(pose[:, 9:])
         if self.fk == "levels":
-            local = self._levels(full)
-        else:
-            frames = self.chain.forward_kinematics(full, frame_indices=self._frame_indices)
-            local = torch.stack([frames[n].get_matrix() for n in self.link_names], dim=1)  # (B, L, 4, 4)
+            return self._levels(full, root)
+        frames = self.chain.forward_kinematics(full, frame_indices=self._frame_indices)
+        local = torch.stack([frames[n].get_matrix() for n in self.link_names], dim=1)  # (B, L, 4, 4)
         return root[:, None] @ local
 
     def _moved_to(self, device):
