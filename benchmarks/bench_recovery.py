@@ -3,7 +3,9 @@
     python benchmarks/bench_recovery.py [--hands shadowhand inspire mano] [--steps 200]
 
 Maps come from constructive grasps on a 6 cm cylinder; each batch is B restarts of one
-grasp (B = 1 and 64), so the figure is seconds per call and per optimised pose.
+grasp (B = 1 and 64), so the figure is seconds per call and per optimised pose: the median
+of ``--repeat`` calls, and the fastest of them (shared machines vary by 10–30 % from run to
+run).
 
 A second table times the nearest-hand-point search that recovery runs every
 ``nearest_refresh`` steps (64 poses around the grasp × 512 object points): the exhaustive
@@ -44,13 +46,14 @@ def main() -> None:
     ap.add_argument("--hands", nargs="*", default=None)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--batch", nargs="*", type=int, default=[1, 64])
+    ap.add_argument("--repeat", type=int, default=3, help="calls per case; the table shows their median and the fastest")
     args = ap.parse_args()
     reg = build_registry()
     cloud = ObjectCloud.from_mesh(trimesh.creation.cylinder(radius=0.03, height=0.10, sections=48), 2048, seed=0)
     t0 = time.perf_counter()
     sdf = cloud.sdf("grid", resolution=64)
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}; grid SDF built in {time.perf_counter() - t0:.1f} s")
-    print(f"{'hand':<12}{'B':>5}{'steps':>7}{'s/call':>9}{'s/pose':>9}{'ms/step':>9}")
+    print(f"{'hand':<12}{'B':>5}{'steps':>7}{'s/call':>9}{'fastest':>9}{'s/pose':>9}{'ms/step':>9}")
     grasps = {}
     for name in args.hands or reg.hand_names():
         hand = reg.load_hand(name)
@@ -60,10 +63,13 @@ def main() -> None:
         targets, _ = build_targets(hand, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction)
         for b in args.batch:
             rec = GraspRecovery(hand, RecoveryConfig(steps=args.steps, restarts=b))
-            t = time.perf_counter()
-            rec.recover(targets, sdf)
-            dt = time.perf_counter() - t
-            print(f"{name:<12}{b:>5}{args.steps:>7}{dt:>9.2f}{dt / b:>9.3f}{dt / args.steps * 1000:>9.1f}")
+            times = []
+            for _ in range(args.repeat):
+                t = time.perf_counter()
+                rec.recover(targets, sdf)
+                times.append(time.perf_counter() - t)
+            dt = statistics.median(times)
+            print(f"{name:<12}{b:>5}{args.steps:>7}{dt:>9.2f}{min(times):>9.2f}{dt / b:>9.3f}{dt / args.steps * 1000:>9.1f}")
         grasps[name] = (hand, pose)
 
     print("\nnearest hand point, 64 poses x 512 object points (ms per call)")

@@ -19,7 +19,8 @@ clusters per object point:
    (no unexamined point can beat it). Rows where it is not go on to the next clusters in
    order of bound until it is, except rows where both exceed ``cutoff``: their contact
    c = exp(−(D/σ)²) is below exp(−(cutoff/σ)²) (1e-7 at the default 4 σ) whichever hand
-   point is taken.
+   point is taken. For the same reason, rows whose every cluster's bound exceeds
+   ``cutoff`` are not examined at all (they take a member of the nearest cluster).
 
 Shapes: object points and normals (B, N, 3), hand points (B, P, 3); result (B, N) int64
 indices into the P hand points, as :func:`nearest_hand_point` returns.
@@ -137,7 +138,6 @@ class ClusteredNearest:
         no = (flat_n * flat_o).sum(-1)
         pose_of_row = torch.arange(b, device=o.device).repeat_interleave(num_o)
         best = torch.full((rows_total,), float("inf"), dtype=o.dtype, device=o.device)
-        winner = torch.zeros(rows_total, dtype=torch.long, device=o.device)
 
         def examine(active: Tensor, clusters: Tensor, next_bound: Tensor) -> Tensor:
             """Exact D over the members of ``clusters`` (R, m') of rows ``active`` (R,);
@@ -157,21 +157,27 @@ class ClusteredNearest:
             cur = best[active]
             return (cur <= next_bound) | ((cur > self.cutoff) & (next_bound > self.cutoff))
 
+        # rows whose every cluster lies beyond the cutoff need no exact distance: any hand
+        # point gives c < exp(−(cutoff/σ)²); they take the first member of their nearest
+        # cluster (a third or more of the rows in a recovery, where the hand covers one side)
+        nearest_bound, nearest_cluster = bound.min(dim=-1)
+        winner = members[nearest_cluster, 0]
+        active = torch.nonzero(nearest_bound <= self.cutoff).flatten()
+        bound = bound[active]
         # round one: the m clusters of least bound per row (a partial sort)
-        active = torch.arange(rows_total, device=o.device)
         if m < k:
             low, order = bound.topk(m + 1, dim=-1, largest=False)
             done = examine(active, order[:, :m], low[:, m])
         else:
-            done = examine(active, torch.arange(k, device=o.device).expand(rows_total, k), best.new_full((rows_total,), float("inf")))
-        self.last_fallback_fraction = float((~done).float().mean())
-        active = active[~done]
+            done = examine(active, torch.arange(k, device=o.device).expand(active.numel(), k), best.new_full((active.numel(),), float("inf")))
+        self.last_fallback_fraction = float((~done).float().sum() / max(1, rows_total))
+        left = ~done
+        active, bound = active[left], bound[left]
         # the few rows left: all clusters in order of bound, m at a time, until none can win
         if active.numel():
-            left = bound[active]
             if m < k:  # the clusters already examined sort first (ties may rank otherwise)
-                left.scatter_(1, order[active, :m], -1.0)
-            sorted_bound, order = left.sort(dim=-1)
+                bound.scatter_(1, order[left, :m], -1.0)
+            sorted_bound, order = bound.sort(dim=-1)
             sorted_bound = torch.cat([sorted_bound, sorted_bound.new_full((active.numel(), 1), float("inf"))], dim=-1)
             for start in range(m, k, m):
                 stop = min(start + m, k)

@@ -78,7 +78,9 @@ def _check_points(points: Tensor) -> Tensor:
         points = torch.as_tensor(points, dtype=torch.float32)
     if points.shape[-1] != 3:
         raise ValueError(f"query points must have shape (..., 3), got {tuple(points.shape)}")
-    if not torch.isfinite(points).all():
+    # one reduction first: a NaN or inf anywhere makes the sum non-finite (the exact test
+    # then rules out a merely overflowing sum)
+    if not torch.isfinite(points.sum()) and not torch.isfinite(points).all():
         raise ValueError("query points contain NaN or inf; check the hand pose or inputs")
     return points
 
@@ -410,17 +412,18 @@ class _GridLookup(torch.autograd.Function):
         row = (cell.to(exact) @ stride).long()
         v = cells.index_select(0, row)  # (M, 8), corner (dx, dy, dz) at dx + 2 dy + 4 dz
         fx, fy, fz = f[:, 0:1], f[:, 1:2], f[:, 2:3]
-        ex = v[:, 1::2] - v[:, 0::2]  # (M, 4): x-differences of the 4 x-edges, corners (dy, dz)
-        x = v[:, 0::2] + fx * ex
-        ey = x[:, 1::2] - x[:, 0::2]  # (M, 2): y-differences, corners dz
-        y = x[:, 0::2] + fy * ey
-        ez = y[:, 1] - y[:, 0]
-        value = y[:, 0] + fz[:, 0] * ez + outside
+        x = torch.lerp(v[:, 0::2], v[:, 1::2], fx)  # (M, 4): along x, corners (dy, dz)
+        y = torch.lerp(x[:, 0::2], x[:, 1::2], fy)  # (M, 2): along y, corners dz
+        value = torch.lerp(y[:, 0], y[:, 1], fz[:, 0]) + outside
         if ctx.needs_input_grad[0]:
-            ex = ex[:, 0::2] + fy * (ex[:, 1::2] - ex[:, 0::2])
-            gx = ex[:, 0] + fz[:, 0] * (ex[:, 1] - ex[:, 0])
-            gy = ey[:, 0] + fz[:, 0] * (ey[:, 1] - ey[:, 0])
-            grad = torch.stack([gx, gy, ez], dim=-1) * (size / (hi - lo))  # per metre
+            # derivative of the interpolant along each axis: the differences along that axis,
+            # interpolated along the other two
+            ex = v[:, 1::2] - v[:, 0::2]  # (M, 4)
+            ex = torch.lerp(ex[:, 0::2], ex[:, 1::2], fy)  # (M, 2)
+            ey = x[:, 1::2] - x[:, 0::2]  # (M, 2)
+            grad = torch.stack(
+                [torch.lerp(ex[:, 0], ex[:, 1], fz[:, 0]), torch.lerp(ey[:, 0], ey[:, 1], fz[:, 0]), y[:, 1] - y[:, 0]], dim=-1
+            ) * (size / (hi - lo))  # per metre
             grad = torch.where(away == 0, grad, 0.0) + away / outside.clamp_min(1e-12)[:, None]
             ctx.save_for_backward(grad)
         return value

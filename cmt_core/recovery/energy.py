@@ -12,6 +12,10 @@ E = λ_cont·E_cont + λ_dir·E_dir + λ_h·(λ_pen·E_pen + λ_q·E_q + λ_dis�
   contact at reliable points: the paper's "keypoints closer to the object" read for any
   hand as the closest surface point of each part that should touch (fixed keypoints on a
   large part such as a palm need not touch, and the maps say which parts must).
+
+The three object-side terms are evaluated by :mod:`cmt_core.recovery.terms`, which computes
+each value with its gradient in closed form (on two CPU threads, the backward passes of a
+200-step recovery of 64 ShadowHand poses took 1.0 s instead of 1.7 s with autograd).
 """
 
 from __future__ import annotations
@@ -25,9 +29,10 @@ from torch import Tensor
 from ..hands.model import HandModel, HandState
 from ..parts import NUM_PARTS
 from ..maps.clustered_search import ClusteredNearest, clustered_search_for
-from ..maps.contact import aligned_distance, contact_from_distance
+from ..maps.contact import CONTACT_GAMMA, CONTACT_SIGMA
 from .config import EnergyWeights
 from .targets import RecoveryTargets
+from .terms import ContactTerm, DirectionTerm, HandDepthTerms
 
 CM = 100.0  #: metres → centimetres inside the energy
 #: E_dis pulls a part only while its closest point is farther than this from the surface
@@ -124,35 +129,24 @@ class RecoveryEnergy:
         hand_pts = state.surface_points
         if refresh or self._nearest is None or self._nearest.shape[0] != pose.shape[0]:
             self._nearest = self._search(self.points, self.normals, hand_pts)
-        dist, _ = aligned_distance(self.points, self.normals, hand_pts, nearest=self._nearest)
-        c_bar = contact_from_distance(dist)
-        e_cont = ((self.contact - c_bar) ** 2).sum(-1)
+        matched = torch.gather(hand_pts, 1, self._nearest[..., None].expand(-1, -1, 3))  # (B, S, 3)
+        e_cont = ContactTerm.apply(matched, self.points, self.normals, self.contact, CONTACT_GAMMA, CONTACT_SIGMA)
 
         if self.part is not None and self.direction is not None:
-            centres = state.part_centres  # (B, J, 3)
             idx = self.part.clamp_min(0)
-            c = torch.gather(centres, 1, idx[..., None].expand(-1, -1, 3))
-            d_bar = torch.nn.functional.normalize(c - self.points, dim=-1)
-            cos = (d_bar * self.direction).sum(-1)
-            e_dir = (self.dir_weight * (1 - cos)).sum(-1)
+            centres = torch.gather(state.part_centres, 1, idx[..., None].expand(-1, -1, 3))  # (B, S, 3)
+            e_dir = DirectionTerm.apply(centres, self.points, self.direction, self.dir_weight)
         else:
             e_dir = torch.zeros_like(e_cont)
 
-        sd_hand = self.sdf(state.surface_points)
-        e_pen = torch.relu(-sd_hand).sum(-1) * CM
+        sd_hand = self.sdf(hand_pts)
+        e_pen, e_dis = HandDepthTerms.apply(
+            sd_hand, hand.surface_parts, self.part_active.to(sd_hand.dtype), PART_MARGIN, CM, NUM_PARTS
+        )
 
         lo, hi = hand.joint_limits
         q = pose[:, 9:]
         e_q = (torch.relu(q - hi) + torch.relu(lo - q)).pow(2).sum(-1)
-
-        if self.part_active.any():
-            # distance of each active part (its closest surface point) to the object
-            b = sd_hand.shape[0]
-            index = hand.surface_parts[None].expand(b, -1)
-            gap = sd_hand.new_full((b, NUM_PARTS), 1.0).scatter_reduce(1, index, sd_hand, "amin", include_self=True)
-            e_dis = (torch.relu(gap - PART_MARGIN) * self.part_active.to(gap.dtype)).sum(-1) * CM
-        else:
-            e_dis = torch.zeros_like(e_cont)
 
         total = w.contact * e_cont + w.direction * e_dir + w.hand * (
             w.penetration * e_pen + w.joint_limits * e_q + w.distance * e_dis

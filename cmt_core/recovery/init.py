@@ -47,6 +47,17 @@ def kabsch_init(hand: HandModel, centres: Tensor, valid: Tensor, standoff: float
     return hand.make_pose(trans, rot), ok
 
 
+def pose_adam(groups: list[dict]) -> torch.optim.Adam:
+    """Adam over a pose's parameter groups, fused into one kernel where this torch build
+    supports it for the parameters' device (CPU fusion came with torch 2.4), the plain
+    implementation otherwise. Recovery updates three small tensors a step, so fusion
+    removes most of the optimiser's per-step overhead."""
+    try:
+        return torch.optim.Adam(groups, fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return torch.optim.Adam(groups)
+
+
 def fit_part_centres(
     hand: HandModel, poses: Tensor, centres: Tensor, valid: Tensor, steps: int = 30,
     lr: tuple[float, float, float] = (2e-3, 1e-2, 3e-2),
@@ -65,7 +76,7 @@ def fit_part_centres(
         return poses
     centres = torch.where(weight[..., None] > 0, centres, 0.0)  # invalid entries may hold anything
     t, r, q = (x.detach().clone().requires_grad_(True) for x in (poses[:, :3], poses[:, 3:9], poses[:, 9:]))
-    opt = torch.optim.Adam([{"params": [t], "lr": lr[0]}, {"params": [r], "lr": lr[1]}, {"params": [q], "lr": lr[2]}])
+    opt = pose_adam([{"params": [t], "lr": lr[0]}, {"params": [r], "lr": lr[1]}, {"params": [q], "lr": lr[2]}])
     for _ in range(steps):
         opt.zero_grad(set_to_none=True)
         state = hand.forward(torch.cat([t, r, q], dim=-1))

@@ -18,7 +18,7 @@ from torch import Tensor
 from ..hands.model import HandModel
 from .config import RecoveryConfig
 from .energy import CM, RecoveryEnergy
-from .init import approach_init, fit_part_centres, kabsch_init, perturb, roll_angles
+from .init import approach_init, fit_part_centres, kabsch_init, perturb, pose_adam, roll_angles
 from .targets import RecoveryTargets, describe_missing, remap_parts
 
 
@@ -115,7 +115,7 @@ class GraspRecovery:
         trans = start[:, 0:3].clone().requires_grad_(True)
         rot = start[:, 3:9].clone().requires_grad_(True)
         joints = start[:, 9:].clone().requires_grad_(True)
-        opt = torch.optim.Adam(
+        opt = pose_adam(
             [
                 {"params": [trans], "lr": cfg.lr_translation},
                 {"params": [rot], "lr": cfg.lr_rotation},
@@ -123,9 +123,13 @@ class GraspRecovery:
             ]
         )
         # cosine decay to lr_final_fraction: large steps to move, small ones to settle
-        sched = torch.optim.lr_scheduler.LambdaLR(
-            opt, lambda k: cfg.lr_final_fraction + (1 - cfg.lr_final_fraction) * 0.5 * (1 + math.cos(math.pi * k / max(1, cfg.steps)))
-        )
+        sched = None
+        if cfg.lr_final_fraction != 1.0:
+            sched = torch.optim.lr_scheduler.LambdaLR(
+                opt,
+                lambda k: cfg.lr_final_fraction
+                + (1 - cfg.lr_final_fraction) * 0.5 * (1 + math.cos(math.pi * k / max(1, cfg.steps))),
+            )
         history = torch.zeros(cfg.steps)
         steps = range(cfg.steps)
         if cfg.progress:
@@ -138,7 +142,8 @@ class GraspRecovery:
             terms, _ = energy(torch.cat([trans, rot, joints], dim=-1), refresh=refresh)
             terms.total.sum().backward()
             opt.step()
-            sched.step()
+            if sched is not None:
+                sched.step()
             with torch.no_grad():
                 joints.copy_(hand.clamp_joints(joints))
             history[step] = terms.total.detach().mean().cpu()
