@@ -30,7 +30,7 @@ import torch
 from torch import Tensor
 
 from ..hands.model import HandModel
-from ..maps.contact import contact_map
+from ..maps.contact import aligned_distance, contact_from_distance
 from .config import SynthesisConfig
 from .contacts import contact_candidates, initial_contacts, propose_switch
 from .energy import SynthesisEnergy
@@ -121,6 +121,17 @@ class _Adam:
             p.sub_(lr * scale * mhat / (vhat.sqrt() + self.eps))
 
 
+def _median_spacing(points: Tensor) -> float:
+    """Median distance (m) from each of (N, 3) samples to its nearest other sample."""
+    from scipy.spatial import cKDTree
+
+    pts = points.detach().double().cpu().numpy()
+    if len(pts) < 2:
+        return 0.0
+    d, _ = cKDTree(pts).query(pts, k=2)
+    return float(np.median(d[:, 1]))
+
+
 class GraspSynthesis:
     """Synthesise grasps of ``hand`` on ``obj`` (an :class:`~cmt_core.objects.cloud.ObjectCloud`).
 
@@ -147,6 +158,7 @@ class GraspSynthesis:
         region = TaskRegion(region.points, q.normal.detach().cpu().to(torch.float32), region.labels, region.part_names,
                             region.allowed_parts, region.allowed, region.approach)
         self.region = region
+        self.region_spacing = _median_spacing(region.points)
         self.candidates = contact_candidates(hand, cfg.contact_region, minimum=cfg.contacts)
         gen = torch.Generator().manual_seed(0)
         n_obj = min(cfg.object_points, obj.num_points)
@@ -314,7 +326,13 @@ class GraspSynthesis:
         touches a disallowed part (contact ≥ ``disallowed_threshold``) (B,), touches an
         allowed part (contact ≥ ``threshold``) (B,), share of the contact
         mass on allowed parts (B,). Only samples within ``COMPLIANCE_RADIUS`` of the hand are
-        evaluated (beyond it the aligned distance exceeds 2.5 σ and c < 0.002)."""
+        evaluated (beyond it the aligned distance exceeds 2.5 σ and c < 0.002).
+
+        The region is known by samples, and the surface between them can come closer to the
+        hand than any sample. A disallowed sample therefore counts with its aligned distance
+        shortened by the samples' median spacing (:attr:`region_spacing`): the contact a
+        surface point about one spacing away could reach. Without it a grasp whose contact
+        reached 0.5 on a disallowed part between samples passed the 0.4 threshold."""
         from scipy.spatial import cKDTree
 
         reg = self.region.to(hand_points.device, hand_points.dtype)
@@ -327,9 +345,11 @@ class GraspSynthesis:
                 bad.append(False), touched.append(False), share.append(0.0)
                 continue
             idx = torch.as_tensor(idx, device=hand_points.device)
-            c = contact_map(reg.points[idx], reg.normals[idx], hand_points[b : b + 1])[0]
+            distance, _ = aligned_distance(reg.points[idx], reg.normals[idx], hand_points[b : b + 1])
+            c = contact_from_distance(distance[0])
+            reach = contact_from_distance((distance[0] - self.region_spacing).clamp_min(0))
             allowed = reg.allowed[idx]
-            bad.append(bool(((c >= disallowed_threshold) & ~allowed).any()))
+            bad.append(bool(((reach >= disallowed_threshold) & ~allowed).any()))
             touched.append(bool(((c >= threshold) & allowed).any()))
             share.append(float((c * allowed).sum() / c.sum().clamp_min(1e-9)))
         dev = hand_points.device
