@@ -81,9 +81,9 @@ def run(args) -> int:
     grasp_path, maps_path = result.save(args.out)
     pictures = []
     if args.pictures:
-        from ..viz import render_transfer_result
+        from ..viz import render_transfer_result, transfer_pictures_dir
 
-        pictures = render_transfer_result(result, grasp_path.with_name(grasp_path.stem + "_pictures"))
+        pictures = render_transfer_result(result, transfer_pictures_dir(grasp_path))
     summary = result.summary()
     summary["files"] = {"grasps": str(grasp_path), "maps": str(maps_path), "pictures": [str(p) for p in pictures]}
     if args.json:

@@ -70,14 +70,16 @@ class LevelKinematics:
         self._terms = terms.to(dtype=dtype, device=device)
         # joint-vector column of each link's joint; fixed joints read the zero pad column F
         self._cols = torch.tensor([col.get(j.name, len(joint_order)) for j in joints], dtype=torch.long, device=device)
-        self._levels: list[tuple[int, int, Tensor | None]] = []  # (first, end) rows of `joints`, parent rows
+        # `joints` is in level order, so level l is the next `_level_sizes[l]` rows; each
+        # level's parents index the level above (None: the level above, in order)
+        self._level_sizes: list[int] = []
+        self._parents: list[Tensor | None] = []
         for lev in range(1, max(depth.values()) + 1):
-            rows = [i for i, l in enumerate(order[1:]) if depth[l] == lev]
+            children = [j for j in joints if depth[j.child] == lev]
             above = [l for l in order if depth[l] == lev - 1]
-            parents = [above.index(joints[i].parent) for i in rows]
-            gather = None if parents == list(range(len(above))) else torch.tensor(parents, dtype=torch.long, device=device)
-            self._levels.append((rows[0], rows[-1] + 1, gather))
-        self._level_sizes = [end - first for first, end, _ in self._levels]
+            parents = [above.index(j.parent) for j in children]
+            self._level_sizes.append(len(children))
+            self._parents.append(None if parents == list(range(len(above))) else torch.tensor(parents, dtype=torch.long, device=device))
         slot = {l: i for i, l in enumerate(order)}
         self._out = torch.tensor([slot[l] for l in self.link_names], dtype=torch.long, device=device)
 
@@ -85,7 +87,7 @@ class LevelKinematics:
         self._origin, self._terms, self._cols, self._out = (
             t.to(device) for t in (self._origin, self._terms, self._cols, self._out)
         )
-        self._levels = [(a, z, None if g is None else g.to(device)) for a, z, g in self._levels]
+        self._parents = [None if g is None else g.to(device) for g in self._parents]
         return self
 
     def local_transforms(self, q: Tensor) -> Tensor:
@@ -102,7 +104,7 @@ class LevelKinematics:
         local = self.local_transforms(q).split(self._level_sizes, dim=1)  # one split: one backward node
         above = (torch.eye(4, dtype=q.dtype, device=q.device).expand(q.shape[0], 1, 4, 4) if root is None else root[:, None])
         levels = [above]
-        for (_, _, gather), level in zip(self._levels, local):
+        for gather, level in zip(self._parents, local):
             parents = above if gather is None else above.index_select(1, gather)
             above = parents @ level
             levels.append(above)

@@ -14,9 +14,10 @@ Three implementations share one interface (:class:`ObjectSDF`):
   surface point (the true SDF gradient).
 - :class:`GridSDF`: a dense grid sampled once from a :class:`MeshSDF`, read by trilinear
   interpolation from a table of cell corners (one row gather per point, its exact gradient
-  saved for the backward pass): pure torch, so it also runs on the GPU. Less accurate near thin parts and sharp edges (see
-  ``benchmarks/bench_sdf.py``). Outside the grid the value is the grid value at the clamped
-  point plus the distance to the grid box: continuous and positive.
+  saved for the backward pass): pure torch, so it also runs on the GPU. Less accurate near
+  thin parts and sharp edges (see ``benchmarks/bench_sdf.py``). Outside the grid the value
+  is the grid value at the clamped point plus the distance to the grid box: continuous and
+  positive.
 - :class:`PointCloudSDF` (objects known only as points with normals): an implicit moving
   least-squares surface (Kolluri 2008) near the points, blending into the signed distance to
   the nearest point farther away.

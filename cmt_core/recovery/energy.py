@@ -100,6 +100,9 @@ class RecoveryEnergy:
             reliable = reliable & (self.part >= 0)
         self.dir_weight = self.contact * reliable.to(self.contact.dtype)
         self._active_parts(in_contact & reliable)
+        # fixed for all steps: which part centre each point looks at, active parts as weights
+        self._centre_index = None if self.part is None else self.part.clamp_min(0)[..., None].expand(-1, -1, 3)
+        self._active_weight = self.part_active.to(self.contact.dtype)
 
     def _active_parts(self, usable: Tensor) -> None:
         """Which hand parts the distance term pulls onto the object: (B, J) bool.
@@ -133,15 +136,14 @@ class RecoveryEnergy:
         e_cont = ContactTerm.apply(matched, self.points, self.normals, self.contact, CONTACT_GAMMA, CONTACT_SIGMA)
 
         if self.part is not None and self.direction is not None:
-            idx = self.part.clamp_min(0)
-            centres = torch.gather(state.part_centres, 1, idx[..., None].expand(-1, -1, 3))  # (B, S, 3)
+            centres = torch.gather(state.part_centres, 1, self._centre_index)  # (B, S, 3)
             e_dir = DirectionTerm.apply(centres, self.points, self.direction, self.dir_weight)
         else:
             e_dir = torch.zeros_like(e_cont)
 
         sd_hand = self.sdf(hand_pts)
         e_pen, e_dis = HandDepthTerms.apply(
-            sd_hand, hand.surface_parts, self.part_active.to(sd_hand.dtype), PART_MARGIN, CM, NUM_PARTS
+            sd_hand, hand.surface_parts, self._active_weight.to(sd_hand.dtype), PART_MARGIN, CM, NUM_PARTS
         )
 
         lo, hi = hand.joint_limits

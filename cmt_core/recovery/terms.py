@@ -4,7 +4,7 @@ A recovery step on CPUs costs about as much per tensor operation as per arithmet
 term below is one autograd node: its forward pass computes the per-pose value and the exact
 gradient with respect to its input at once, and its backward pass is one multiplication
 instead of a chain of autograd nodes. The formulas are those of
-:mod:`cmt_core.recovery.energy`; ``tests/test_recovery.py`` checks every gradient with
+:mod:`cmt_core.recovery.energy`; ``tests/test_recovery_terms.py`` checks every gradient with
 ``torch.autograd.gradcheck`` in float64 and every value against the autograd expression.
 
 Shapes: B poses, N object points in use, P hand surface points, J = 16 parts.

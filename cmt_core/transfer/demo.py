@@ -94,7 +94,7 @@ def run_demo(
     files = {"grasps": str(grasp_path), "maps": str(maps_path), "template": str(grasps),
              "template_object": str(template_mesh), "target_object": str(target_mesh), "pictures": []}
     if pictures:
-        from ..viz import render_transfer_result
+        from ..viz import render_transfer_result, transfer_pictures_dir
 
-        files["pictures"] = [str(p) for p in render_transfer_result(result, grasp_path.with_name(grasp_path.stem + "_pictures"))]
+        files["pictures"] = [str(p) for p in render_transfer_result(result, transfer_pictures_dir(grasp_path))]
     return DemoRun(result=result, out=out, files=files)

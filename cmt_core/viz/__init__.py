@@ -14,7 +14,7 @@ from .camera import VIEWS, Camera
 from .colours import CONTACT_CMAP, PART_COLOURS
 from .html import save_html
 from .pictures import save_grasp_figure, save_map_figure, save_transfer_figure
-from .render import PictureError, render_grasp_file, render_maps_file, render_transfer_files, render_transfer_result
+from .render import PictureError, render_grasp_file, render_maps_file, render_transfer_files, render_transfer_result, transfer_pictures_dir
 
 __all__ = [
     "CONTACT_CMAP",
@@ -30,4 +30,5 @@ __all__ = [
     "save_html",
     "save_map_figure",
     "save_transfer_figure",
+    "transfer_pictures_dir",
 ]

@@ -233,6 +233,12 @@ def render_transfer_files(
 
 
 # ----------------------------------------------------------------------------- transfers
+def transfer_pictures_dir(grasp_path: str | os.PathLike) -> Path:
+    """Where the pictures of a transfer written to ``grasp_path`` go: ``<stem>_pictures/`` beside it."""
+    path = Path(grasp_path)
+    return path.with_name(path.stem + "_pictures")
+
+
 def render_transfer_result(result, out_dir: str | os.PathLike, *, max_grasps: int = 3, html: bool = True) -> list[Path]:
     """Pictures of a :class:`~cmt_core.transfer.TransferResult` in ``out_dir``: the template
     and target maps side by side (``maps.png``, first sample), the ``max_grasps`` grasps of
