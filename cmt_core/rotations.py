@@ -60,23 +60,28 @@ def matrix_to_quaternion(m: Tensor) -> Tensor:
     return torch.where(q[..., :1] < 0, -q, q)
 
 
+#: (3, 9): a 3-vector times this is its cross-product matrix, row-major
+#: [[0, −z, y], [z, 0, −x], [−y, x, 0]]
+_SKEW = torch.zeros(3, 9)
+_SKEW[2, 1], _SKEW[1, 2], _SKEW[2, 3], _SKEW[0, 5], _SKEW[1, 6], _SKEW[0, 7] = -1, 1, 1, -1, -1, 1
+
+
 def axis_angle_to_matrix(aa: Tensor) -> Tensor:
-    """(..., 3) axis-angle (Rodrigues) → (..., 3, 3); smooth at zero angle."""
+    """(..., 3) axis-angle (Rodrigues) → (..., 3, 3); smooth at zero angle.
+
+    R = cos θ·I + sin θ·[a]× + (1 − cos θ)·a aᵀ for the unit axis a; below 1e-6 rad the
+    first-order expansion I + [θa]× keeps gradients finite.
+    """
     angle = aa.norm(dim=-1, keepdim=True).clamp_min(1e-12)
     axis = aa / angle
-    x, y, z = axis.unbind(-1)
-    zero = torch.zeros_like(x)
-    k = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], dim=-1).reshape(aa.shape[:-1] + (3, 3))
+    skew = _SKEW.to(aa.device, aa.dtype)
+    shape = aa.shape[:-1] + (3, 3)
     s = torch.sin(angle)[..., None]
     c = torch.cos(angle)[..., None]
-    eye = torch.eye(3, dtype=aa.dtype, device=aa.device).expand(k.shape)
-    small = (angle[..., None] < 1e-6)
-    # first-order expansion near zero keeps gradients finite
-    approx = eye + torch.stack(
-        [zero, -aa[..., 2], aa[..., 1], aa[..., 2], zero, -aa[..., 0], -aa[..., 1], aa[..., 0], zero], -1
-    ).reshape(k.shape)
-    full = eye + s * k + (1 - c) * (k @ k)
-    return torch.where(small, approx, full)
+    eye = torch.eye(3, dtype=aa.dtype, device=aa.device)
+    full = torch.addcmul(c * eye + s * (axis @ skew).view(shape), (1 - c) * axis[..., :, None], axis[..., None, :])
+    approx = eye + (aa @ skew).view(shape)
+    return torch.where(angle[..., None] < 1e-6, approx, full)
 
 
 def random_rotation_matrix(n: int, generator: torch.Generator | None = None, dtype=torch.float32) -> Tensor:

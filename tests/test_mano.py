@@ -550,6 +550,33 @@ def test_official_fingertip_vertices_are_at_the_tips(official_hand, synthetic):
         assert np.linalg.norm(v[vid] - arrays["J"][distal]) >= reach.max() - 1e-9, f"{f}: tip vertex is not the extremity"
 
 
+def test_chain_follows_the_recursion_and_folds_the_root():
+    """Level-wise chain = the sequential definition G_i = G_parent · [R_i | J_i − J_parent];
+    a folded root gives [R | t] · G."""
+    g = torch.Generator().manual_seed(5)
+    rot = Rotation.random(4 * 15, random_state=3).as_matrix().reshape(4, 15, 3, 3)
+    rot = torch.as_tensor(rot, dtype=F64)
+    rest = torch.randn(16, 3, generator=g, dtype=F64) * 0.05
+    G = skeleton.chain_transforms(rot, rest)
+    for i in range(16):
+        p = skeleton.MANO_PARENTS[i]
+        local = torch.eye(4, dtype=F64).repeat(4, 1, 1)
+        if p < 0:
+            local[:, :3, 3] = rest[0]
+            expected = local
+        else:
+            local[:, :3, :3] = rot[:, i - 1]
+            local[:, :3, 3] = rest[i] - rest[p]
+            expected = G[:, p] @ local
+        assert torch.allclose(G[:, i], expected, atol=1e-12), f"joint {i}"
+    root_r = torch.as_tensor(Rotation.random(4, random_state=4).as_matrix(), dtype=F64)
+    root_t = torch.randn(4, 3, generator=g, dtype=F64)
+    root = torch.eye(4, dtype=F64).repeat(4, 1, 1)
+    root[:, :3, :3], root[:, :3, 3] = root_r, root_t
+    folded = skeleton.chain_transforms(rot, rest, root_r, root_t)
+    assert torch.allclose(folded, root[:, None] @ G, atol=1e-12)
+
+
 def test_backends_share_kinematics(official_hand):
     """The synthetic model was built on the built-in hand: same pose ⇒ same joints and tips."""
     ref = builtin.ManoBuiltinHand(surface_points=64, dtype=F64)

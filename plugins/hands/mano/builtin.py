@@ -287,9 +287,9 @@ class ManoBuiltinHand(ManoHandMixin, ArticulatedHand):
     # ------------------------------------------------------------------ kinematics
     def link_transforms(self, pose: Tensor) -> Tensor:
         """(B, 9 + 45) → (B, 16, 4, 4): link i is MANO joint i's frame (link 0 the palm)."""
-        root = self.root_transform(pose)
-        rot = axis_angle_to_matrix(pose[:, 9:].reshape(-1, 15, 3))
-        return root[:, None] @ chain_transforms(rot, self._rest_joints)
+        t, r, q = self.split_pose(pose)
+        rot = axis_angle_to_matrix(q.reshape(-1, 15, 3))
+        return chain_transforms(rot, self._rest_joints, r, t)
 
     def forward(self, pose: Tensor):
         state = super().forward(pose)

@@ -189,12 +189,9 @@ class ManoOfficialHand(ManoHandMixin, HandModel):
         """(B, 9 + 45) → world joint frames (B, 16, 4, 4) and joint rotations (B, 15, 3, 3)."""
         t, r, q = self.split_pose(pose)
         rot = axis_angle_to_matrix(q.reshape(-1, 15, 3))
-        G = chain_transforms(rot, self._rest_joints)  # model frame
-        world = torch.zeros_like(G[:, 0])
-        world[:, :3, :3] = r
-        world[:, :3, 3] = t - (r @ self.wrist_rest[:, None])[..., 0]
-        world[:, 3, 3] = 1
-        return world[:, None] @ G, rot
+        # the root pose maps the model frame's wrist (at wrist_rest) to t
+        G = chain_transforms(rot, self._rest_joints, r, t - (r @ self.wrist_rest[:, None])[..., 0])
+        return G, rot
 
     def vertices(self, pose: Tensor) -> tuple[Tensor, Tensor]:
         """(B, 9 + 45) → posed vertices (B, 778, 3) in the world and joint frames (B, 16, 4, 4)."""

@@ -193,25 +193,66 @@ def open_joint_values(rest_joints: np.ndarray, tips: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- kinematics
-def chain_transforms(rotations: Tensor, rest_joints: Tensor) -> Tensor:
-    """MANO's kinematic chain (differentiable, batched).
+def _chain_levels() -> list[tuple[Tensor, Tensor, Tensor]]:
+    """MANO's tree by depth: for each level below the wrist, (joints, their parents, the
+    parents' positions within the previous level), so a level is one batched product."""
+    depth = [0] * NUM_MANO_JOINTS
+    for i in range(1, NUM_MANO_JOINTS):
+        depth[i] = depth[MANO_PARENTS[i]] + 1
+    levels: list[list[int]] = [[0]]
+    for d in range(1, max(depth) + 1):
+        levels.append([i for i in range(NUM_MANO_JOINTS) if depth[i] == d])
+    return [
+        (
+            torch.tensor(level),
+            torch.tensor([MANO_PARENTS[i] for i in level]),
+            torch.tensor([levels[d - 1].index(MANO_PARENTS[i]) for i in level]),
+        )
+        for d, level in enumerate(levels) if d > 0
+    ]
+
+
+_LEVELS = _chain_levels()
+#: position of each joint in the depth-ordered concatenation of the levels
+_LEVEL_ORDER = torch.argsort(torch.cat([torch.tensor([0])] + [joints for joints, _, _ in _LEVELS]))
+
+
+def chain_transforms(
+    rotations: Tensor, rest_joints: Tensor, root_rotation: Tensor | None = None, root_translation: Tensor | None = None
+) -> Tensor:
+    """MANO's kinematic chain (differentiable, batched), one product per tree level.
 
     rotations: (B, 15, 3, 3) local rotations of joints 1..15; rest_joints: (16, 3) or
     (B, 16, 3) joint locations at rest. Returns G: (B, 16, 4, 4), ``G_0 = [I | J_0]``,
     ``G_i = G_parent · [R_i | J_i − J_parent]`` (joint frames at rest are axis-aligned).
+    With ``root_rotation`` (B, 3, 3) and ``root_translation`` (B, 3) the frames are those
+    of ``[root_rotation | root_translation] · G`` (the root is folded into the wrist's
+    frame instead of multiplying all 16 frames afterwards).
     """
     b = rotations.shape[0]
+    kw = dict(dtype=rotations.dtype, device=rotations.device)
     J = rest_joints if rest_joints.ndim == 3 else rest_joints[None].expand(b, -1, -1)
-    eye = torch.eye(3, dtype=rotations.dtype, device=rotations.device).expand(b, 3, 3)
-    Rs: list[Tensor] = [eye]
-    ts: list[Tensor] = [J[:, 0]]
-    for i in range(1, NUM_MANO_JOINTS):
-        p = MANO_PARENTS[i]
-        Rs.append(Rs[p] @ rotations[:, i - 1])
-        ts.append(ts[p] + (Rs[p] @ (J[:, i] - J[:, p])[..., None])[..., 0])
-    R = torch.stack(Rs, dim=1)
-    t = torch.stack(ts, dim=1)
-    bottom = torch.tensor([0, 0, 0, 1], dtype=rotations.dtype, device=rotations.device).expand(b, NUM_MANO_JOINTS, 1, 4)
+    if root_rotation is None:
+        R = torch.eye(3, **kw).expand(b, 1, 3, 3)
+        t = J[:, :1]
+    else:
+        R = root_rotation[:, None]
+        t = (root_rotation @ J[:, 0, :, None])[:, None, :, 0]
+        if root_translation is not None:
+            t = t + root_translation[:, None]
+    Rs, ts = [R], [t]
+    dev = rotations.device
+    for joints, parents, parent_pos in _LEVELS:
+        Rp, tp = R[:, parent_pos.to(dev)], t[:, parent_pos.to(dev)]
+        offset = J[:, joints.to(dev)] - J[:, parents.to(dev)]  # (B, n, 3)
+        t = tp + (Rp @ offset[..., None])[..., 0]
+        R = Rp @ rotations[:, (joints - 1).to(dev)]
+        Rs.append(R)
+        ts.append(t)
+    order = _LEVEL_ORDER.to(rotations.device)
+    R = torch.cat(Rs, dim=1)[:, order]
+    t = torch.cat(ts, dim=1)[:, order]
+    bottom = torch.tensor([0, 0, 0, 1], **kw).expand(b, NUM_MANO_JOINTS, 1, 4)
     return torch.cat([torch.cat([R, t[..., None]], dim=-1), bottom], dim=-2)
 
 
