@@ -225,9 +225,9 @@ def chain_transforms(
     rotations: (B, 15, 3, 3) local rotations of joints 1..15; rest_joints: (16, 3) or
     (B, 16, 3) joint locations at rest. Returns G: (B, 16, 4, 4), ``G_0 = [I | J_0]``,
     ``G_i = G_parent · [R_i | J_i − J_parent]`` (joint frames at rest are axis-aligned).
-    With ``root_rotation`` (B, 3, 3) and ``root_translation`` (B, 3) the frames are those
-    of ``[root_rotation | root_translation] · G`` (the root is folded into the wrist's
-    frame instead of multiplying all 16 frames afterwards).
+    With ``root_rotation`` (B, 3, 3) and/or ``root_translation`` (B, 3) the frames are
+    those of ``[root_rotation | root_translation] · G`` (identity and zero where omitted;
+    the root is folded into the wrist's frame instead of multiplying all 16 frames after).
     """
     b = rotations.shape[0]
     kw = dict(dtype=rotations.dtype, device=rotations.device)
@@ -238,8 +238,8 @@ def chain_transforms(
     else:
         R = root_rotation[:, None]
         t = (root_rotation @ J[:, 0, :, None])[:, None, :, 0]
-        if root_translation is not None:
-            t = t + root_translation[:, None]
+    if root_translation is not None:
+        t = t + root_translation[:, None]
     Rs, ts = [R], [t]
     dev = rotations.device
     for joints, parents, parent_pos in _LEVELS:
