@@ -145,3 +145,12 @@ def test_cli_help_has_an_example(capsys):
         main(["bench", "--help"])
     text = capsys.readouterr().out
     assert "example:" in text and "--shard" in text and "--ablations" in text
+
+
+def test_missing_real_objects_are_reported(micro_run, tmp_path, capsys):
+    """A profile with real objects and no YCB folder says where it looked before running."""
+    profile, opts, _ = micro_run
+    missing = tmp_path / "no_ycb_here"
+    run_bench(replace(profile, real_objects=1), replace(opts, out=tmp_path / "out", ycb=missing), limit=0)
+    err = capsys.readouterr().err
+    assert "no YCB scans" in err and str(missing) in err

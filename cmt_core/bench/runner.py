@@ -559,6 +559,10 @@ def run_bench(profile: BenchProfile, opts: BenchOptions, *, shard: tuple[int, in
     torch.manual_seed(profile.seed)
     data = BenchData(opts.data, profile, registry, progress=opts.progress)
     cells = plan_cells(profile, opts, data)
+    ycb_root = opts.ycb if opts.ycb is not None else default_ycb_root()
+    if profile.real_objects > 0 and not Path(ycb_root).is_dir():
+        print(f"cmt bench: no YCB scans at {ycb_root} (the default is ../shared/reference/objects/ycb beside "
+              "the working directory; set $CMT_YCB or --ycb): the real-object tables stay empty", file=sys.stderr)
     mine = shard_cells(cells, shard)
     todo = [c for c in mine if not _record_ok(record_path(out, c))]
     ctx = BenchContext(profile, opts, registry)
