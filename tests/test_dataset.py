@@ -120,6 +120,19 @@ def test_interrupted_build_resumes_to_the_same_manifest(built, tmp_path):
                     assert np.array_equal(za[key], zb[key]), (rel, key)
 
 
+def test_a_fresh_object_is_used_as_its_file_holds_it(tmp_path):
+    """A build that writes an object and one that finds it written use the same vertices
+    (the file stores float32), so a resumed build samples the same clouds."""
+    from cmt_core.data.categories.labelled import load_labelled
+
+    builder = _builder(tmp_path / "fresh")
+    inst = next(iter(builder.instances.values()))[0]
+    path = builder.ensure_object(inst)
+    on_disk = load_labelled(path).mesh
+    assert np.array_equal(np.asarray(inst.labelled().mesh.vertices), np.asarray(on_disk.vertices))
+    assert np.array_equal(np.asarray(inst.labelled().mesh.faces), np.asarray(on_disk.faces))
+
+
 def test_merge_and_repair_give_the_same_manifest(built, tmp_path):
     from cmt_core.data.dataset import merge
 

@@ -396,6 +396,9 @@ class DatasetBuilder:
             except Exception:
                 pass
         inst.labelled().save(path)
+        # use the mesh as the file holds it (float32 vertices), so a resumed build, which
+        # reads the file, samples the same clouds and synthesises the same grasps
+        inst._cache["lm"] = load_labelled(path)
         self._emit("object", path)
         return path
 
