@@ -56,32 +56,59 @@ class Primitive:
 
 
 # --------------------------------------------------------------------- signed distance
+def _box(d: Tensor, p: Tensor) -> Tensor:
+    q = p.abs() - 0.5 * d
+    return q.clamp_min(0).norm(dim=-1) + q.max(dim=-1).values.clamp_max(0)
+
+
+def _sphere(d: Tensor, p: Tensor) -> Tensor:
+    return p.norm(dim=-1) - d[..., 0]
+
+
+def _cylinder(d: Tensor, p: Tensor) -> Tensor:  # along z
+    radial = p[..., :2].norm(dim=-1) - d[..., 0]
+    axial = p[..., 2].abs() - 0.5 * d[..., 1]
+    qq = torch.stack([radial, axial], dim=-1)
+    return qq.clamp_min(0).norm(dim=-1) + qq.max(dim=-1).values.clamp_max(0)
+
+
+def _capsule(d: Tensor, p: Tensor) -> Tensor:  # along z
+    z = p[..., 2].clamp(-0.5 * d[..., 1], 0.5 * d[..., 1])
+    seg = torch.stack([p[..., 0], p[..., 1], p[..., 2] - z], dim=-1)
+    return seg.norm(dim=-1) - d[..., 0]
+
+
+#: distance function of each kind code: (M', 1, 3) dims, (..., M', N, 3) points → (..., M', N)
+_KIND_DISTANCE = {KIND_CODES["box"]: _box, KIND_CODES["sphere"]: _sphere,
+                  KIND_CODES["cylinder"]: _cylinder, KIND_CODES["capsule"]: _capsule}
+
+
 def local_signed_distance(kinds: Tensor, dims: Tensor, p: Tensor) -> Tensor:
     """Signed distance of local points to primitives.
 
     kinds: (M,) int codes (:data:`KIND_CODES`); dims: (M, 3); p: (..., M, N, 3) points
-    expressed in each primitive's frame. Returns (..., M, N).
+    expressed in each primitive's frame. Returns (..., M, N). With many points per
+    primitive each kind's formula runs on its own primitives only (2.5-4x faster for a hand's
+    primitives against 512 object points a pose than all four formulas everywhere).
     """
     d = dims[:, None, :]  # (M, 1, 3)
-    # box
-    q = p.abs() - 0.5 * d
-    box = q.clamp_min(0).norm(dim=-1) + q.max(dim=-1).values.clamp_max(0)
-    # sphere
-    sph = p.norm(dim=-1) - d[..., 0]
-    # cylinder along z
-    radial = p[..., :2].norm(dim=-1) - d[..., 0]
-    axial = p[..., 2].abs() - 0.5 * d[..., 1]
-    qq = torch.stack([radial, axial], dim=-1)
-    cyl = qq.clamp_min(0).norm(dim=-1) + qq.max(dim=-1).values.clamp_max(0)
-    # capsule along z
-    z = p[..., 2].clamp(-0.5 * d[..., 1], 0.5 * d[..., 1])
-    seg = torch.stack([p[..., 0], p[..., 1], p[..., 2] - z], dim=-1)
-    cap = seg.norm(dim=-1) - d[..., 0]
-    k = kinds[:, None]
-    out = torch.where(k == 0, box, sph)
-    out = torch.where(k == 2, cyl, out)
-    out = torch.where(k == 3, cap, out)
-    return out
+    if p.shape[-2] < 16:
+        # few points per primitive (one per (primitive, point) pair, say): every formula
+        # everywhere and a choice per primitive costs less than grouping the primitives
+        k = kinds[:, None]
+        out = torch.where(k == KIND_CODES["box"], _box(d, p), _sphere(d, p))
+        out = torch.where(k == KIND_CODES["cylinder"], _cylinder(d, p), out)
+        return torch.where(k == KIND_CODES["capsule"], _capsule(d, p), out)
+    present = torch.unique(kinds).tolist()
+    if len(present) == 1:
+        return _KIND_DISTANCE[int(present[0])](d, p)
+    parts, order = [], []
+    for code in present:
+        idx = torch.nonzero(kinds == code).flatten()
+        parts.append(_KIND_DISTANCE[int(code)](d.index_select(0, idx), p.index_select(-3, idx)))
+        order.append(idx)
+    inverse = torch.argsort(torch.cat(order))
+    return torch.cat(parts, dim=-2).index_select(-2, inverse)
 
 
 # --------------------------------------------------------------------- surface sampling
