@@ -146,6 +146,17 @@ class HandContractTests:
         moved = (g.abs().sum(0) > 0)
         assert moved.all(), f"pose entries with zero gradient: {torch.nonzero(~moved).flatten().tolist()}"
 
+    def test_part_centres_alone_match_forward(self, hand):
+        pose = random_pose(hand, 3, seed=6).requires_grad_(True)
+        full = hand.forward(pose).part_centres
+        alone = hand.part_centres(pose)
+        assert alone.shape == full.shape
+        assert torch.allclose(alone, full, atol=1e-6)
+        w = torch.randn_like(full)
+        (g_full,) = torch.autograd.grad((full * w).sum(), pose)
+        (g_alone,) = torch.autograd.grad((alone * w).sum(), pose)
+        assert torch.allclose(g_alone, g_full, atol=1e-5, rtol=1e-4)
+
     def load_again(self, hand) -> HandModel:
         """A second, independent load of the same hand (override to pass load options)."""
         return build_registry().load_hand(hand.name)

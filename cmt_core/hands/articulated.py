@@ -167,6 +167,7 @@ class ArticulatedHand(HandModel):
         kps = self._link_rows(self._kp_links, torch.cat([self._kp_local, ones[: len(self._kp_links)]], -1), L)
         centres = (self._part_average @ pts.to_dense()).to_sparse()
         self._point_map = torch.cat([pts, kps, centres]).coalesce()  # (P + K + J, 4L)
+        self._centre_map = centres.to_dense()  # (J, 4L), for part centres alone
         self._normal_map = self._link_rows(self._surf_links, torch.cat([self._surf_normal_local, 0 * ones], -1), L)
 
     def _link_rows(self, links: Tensor, local: Tensor, num_links: int) -> Tensor:
@@ -200,6 +201,13 @@ class ArticulatedHand(HandModel):
             part_centres=centres,
             link_transforms=T,
         )
+
+    def part_centres(self, pose: Tensor) -> Tensor:
+        """(B, 9 + D) → (B, J, 3): :meth:`forward`'s part centres without its surface points."""
+        T = self.link_transforms(pose)
+        b, L = T.shape[:2]
+        columns = T[:, :, :3, :].permute(1, 3, 0, 2).reshape(4 * L, 3 * b)
+        return (self._centre_map @ columns).reshape(-1, b, 3).transpose(0, 1)
 
     def _primitive_distances(self, points: Tensor, links: Tensor) -> Tensor:
         """points (B, N, 3), link transforms (B, L, 4, 4) → (B, M, N) per-primitive distance."""

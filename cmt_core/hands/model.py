@@ -144,6 +144,14 @@ class HandModel(abc.ABC):
         hand, positive outside. Differentiable in both the pose and the points.
         """
 
+    def part_centres(self, pose: Tensor) -> Tensor:
+        """(B, 9 + D) poses → (B, J=16, 3) part centres, as ``forward(pose).part_centres``.
+
+        Fits of part centres call this many times; a hand that can compute them without its
+        surface points overrides it (:class:`~cmt_core.hands.articulated.ArticulatedHand` does).
+        """
+        return self.forward(pose).part_centres
+
     def urdf_path(self) -> str | None:
         """Path of a URDF describing this hand for simulators, or None if it has none."""
         return None

@@ -79,8 +79,7 @@ def fit_part_centres(
     opt = pose_adam([{"params": [t], "lr": lr[0]}, {"params": [r], "lr": lr[1]}, {"params": [q], "lr": lr[2]}])
     for _ in range(steps):
         opt.zero_grad(set_to_none=True)
-        state = hand.forward(torch.cat([t, r, q], dim=-1))
-        error = ((state.part_centres - centres) ** 2).sum(-1) * 1e4  # cm²
+        error = ((hand.part_centres(torch.cat([t, r, q], dim=-1)) - centres) ** 2).sum(-1) * 1e4  # cm²
         (error * weight).sum().backward()
         opt.step()
         with torch.no_grad():
