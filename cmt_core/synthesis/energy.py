@@ -91,6 +91,7 @@ def huber(d: Tensor, delta: float = HUBER_DELTA) -> Tensor:
 
 
 def _median_spacing(points: Tensor) -> float:
+    """Median distance (m) from each of (N, 3) samples to its nearest other sample."""
     if points.shape[0] < 2:
         return 0.0
     tree = cKDTree(points.detach().cpu().double().numpy())

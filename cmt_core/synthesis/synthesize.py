@@ -33,7 +33,7 @@ from ..hands.model import HandModel
 from ..maps.contact import aligned_distance, contact_from_distance
 from .config import SynthesisConfig
 from .contacts import contact_candidates, initial_contacts, propose_switch
-from .energy import SynthesisEnergy
+from .energy import SynthesisEnergy, _median_spacing
 from .errors import SynthesisError
 from .init import initial_poses
 from .region import TaskRegion
@@ -119,17 +119,6 @@ class _Adam:
             mhat = m / (1 - b1**self.t)
             vhat = v / (1 - b2**self.t)
             p.sub_(lr * scale * mhat / (vhat.sqrt() + self.eps))
-
-
-def _median_spacing(points: Tensor) -> float:
-    """Median distance (m) from each of (N, 3) samples to its nearest other sample."""
-    from scipy.spatial import cKDTree
-
-    pts = points.detach().double().cpu().numpy()
-    if len(pts) < 2:
-        return 0.0
-    d, _ = cKDTree(pts).query(pts, k=2)
-    return float(np.median(d[:, 1]))
 
 
 class GraspSynthesis:
