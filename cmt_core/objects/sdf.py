@@ -22,6 +22,12 @@ Three implementations share one interface (:class:`ObjectSDF`):
   least-squares surface (Kolluri 2008) near the points, blending into the signed distance to
   the nearest point farther away.
 
+``lipschitz`` (an attribute; None where no bound is known): a constant L with
+|ς(p) − ς(q)| ≤ L·|p − q| everywhere, which lets grasp recovery skip hand points that provably
+stay outside the object (:mod:`cmt_core.recovery.sdf_culling`). The exact signed distance to
+a closed surface has L = 1; a grid's interpolant has the bound its node values give it; the
+moving least-squares surface has none.
+
 Shapes: ``points (..., 3)`` → distances ``(...)``, e.g. ``(B, N, 3) → (B, N)``.
 """
 
@@ -38,6 +44,8 @@ import torch
 import torch.nn.functional as F
 from scipy.spatial import cKDTree
 from torch import Tensor
+
+from ..vec3 import norm3
 
 #: Area-weighted surface samples in the KD-tree of :class:`MeshSDF`, besides one point per
 #: face centroid (so no face, however small, lacks a sample).
@@ -219,6 +227,9 @@ class MeshSDF:
 
             raise MeshError("cannot build a signed distance for a mesh without faces")
         self.watertight = bool(mesh.is_watertight)
+        #: the signed distance to a closed surface is 1-Lipschitz; on an open mesh the sign of
+        #: the nearest side can flip between neighbouring points, so no bound is claimed
+        self.lipschitz: float | None = 1.0 if self.watertight else None
         self.candidates = int(min(candidates, samples + len(faces)))
         # nearest tree points often share a face: query twice as many, keep the first k faces
         self._query_k = int(min(2 * self.candidates, samples + len(faces)))
@@ -354,6 +365,23 @@ class GridSDF:
         corners = [v[dx : v.shape[0] - 1 + dx, dy : v.shape[1] - 1 + dy, dz : v.shape[2] - 1 + dz]
                    for dz in (0, 1) for dy in (0, 1) for dx in (0, 1)]
         self._cells = torch.stack(corners, dim=-1).reshape(-1, 8).contiguous().to(self.lo.device)
+        self.lipschitz = self._lipschitz_bound(v)
+
+    def _lipschitz_bound(self, values: Tensor) -> float:
+        """L with |ς(p) − ς(q)| ≤ L·|p − q| for the lookup everywhere (inside and outside the box).
+
+        Inside a cell the derivative along an axis is an interpolation of the node differences
+        along that axis, so it is at most the largest |difference| / voxel there (L_i); outside
+        the box the clamped axes follow the unit vector away from it instead (≤ 1). Hence
+        L = √(Σ_i max(L_i, 1)²): about 2 for grids of exact distances (L_i ≈ 1.0–1.2, the
+        coarse nodes far out interpolating a little more steeply than the exact band).
+        """
+        steps = (self.hi - self.lo).double().cpu() / torch.tensor([c - 1 for c in values.shape], dtype=torch.float64)
+        per_axis = [
+            float(values.diff(dim=axis).abs().max().double() / steps[axis]) if values.shape[axis] > 1 else 0.0
+            for axis in range(3)
+        ]
+        return math.sqrt(sum(max(l, 1.0) ** 2 for l in per_axis)) * (1 + 1e-5)  # float32 rounding of the lookups
 
     def to(self, device: str | torch.device) -> "GridSDF":
         self.device = torch.device(device)
@@ -401,7 +429,7 @@ class _GridLookup(torch.autograd.Function):
     def forward(ctx, points: Tensor, cells: Tensor, lo: Tensor, hi: Tensor, counts: tuple[int, int, int]) -> Tensor:
         inside = torch.clamp(points, lo, hi)
         away = points - inside
-        outside = torch.linalg.vector_norm(away, dim=-1)
+        outside = norm3(away)
         size = torch.tensor(counts, dtype=points.dtype, device=points.device) - 1
         g = (inside - lo) * (size / (hi - lo))  # node coordinates, in [0, count − 1]
         cell = torch.minimum(g.floor(), size - 1).clamp_min_(0)

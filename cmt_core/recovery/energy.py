@@ -31,6 +31,7 @@ from ..parts import NUM_PARTS
 from ..maps.clustered_search import ClusteredNearest, clustered_search_for
 from ..maps.contact import CONTACT_GAMMA, CONTACT_SIGMA
 from .config import EnergyWeights
+from .sdf_culling import CulledHandSDF
 from .targets import RecoveryTargets
 from .terms import ContactTerm, DirectionTerm, HandDepthTerms
 
@@ -72,6 +73,8 @@ class RecoveryEnergy:
 
     ``object_sdf``: callable (B, M, 3) → (B, M) signed distance, negative inside.
     ``point_index``: (B, S) indices of the object points to evaluate each step.
+    ``cull_sdf``: skip the SDF at hand points that provably stay outside the object (same
+    energy and gradient, see :mod:`cmt_core.recovery.sdf_culling`).
     """
 
     def __init__(
@@ -82,6 +85,7 @@ class RecoveryEnergy:
         weights: EnergyWeights,
         point_index: Tensor,
         contact_threshold: float = 0.5,
+        cull_sdf: bool = False,
     ):
         self.hand = hand
         self.sdf = object_sdf
@@ -103,6 +107,9 @@ class RecoveryEnergy:
         # fixed for all steps: which part centre each point looks at, active parts as weights
         self._centre_index = None if self.part is None else self.part.clamp_min(0)[..., None].expand(-1, -1, 3)
         self._active_weight = self.part_active.to(self.contact.dtype)
+        self.hand_sdf = CulledHandSDF(
+            object_sdf, hand.surface_parts.to(self.part_active.device), self.part_active, cull_sdf
+        )
 
     def _active_parts(self, usable: Tensor) -> None:
         """Which hand parts the distance term pulls onto the object: (B, J) bool.
@@ -141,7 +148,7 @@ class RecoveryEnergy:
         else:
             e_dir = torch.zeros_like(e_cont)
 
-        sd_hand = self.sdf(hand_pts)
+        sd_hand = self.hand_sdf(hand_pts)
         e_pen, e_dis = HandDepthTerms.apply(
             sd_hand, hand.surface_parts, self._active_weight.to(sd_hand.dtype), PART_MARGIN, CM, NUM_PARTS
         )

@@ -110,7 +110,7 @@ class GraspRecovery:
         if cfg.centre_fit_steps > 0 and rep.part_centres is not None and rep.part_valid is not None:
             start = fit_part_centres(hand, start, rep.part_centres, rep.part_valid, cfg.centre_fit_steps)
         index = _select_points(rep.contact, cfg.contact_points, g)
-        energy = RecoveryEnergy(hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold)
+        energy = RecoveryEnergy(hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold, cfg.cull_sdf)
 
         trans = start[:, 0:3].clone().requires_grad_(True)
         rot = start[:, 3:9].clone().requires_grad_(True)

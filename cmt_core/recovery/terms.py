@@ -16,6 +16,7 @@ import torch
 from torch import Tensor
 
 from ..maps.contact import _EPS
+from ..vec3 import dot3, norm3
 
 
 class ContactTerm(torch.autograd.Function):
@@ -35,9 +36,9 @@ class ContactTerm(torch.autograd.Function):
     @staticmethod
     def forward(ctx, hand: Tensor, points: Tensor, normals: Tensor, target: Tensor, gamma: float, sigma: float) -> Tensor:
         d = hand - points
-        r = torch.sqrt((d * d).sum(-1) + _EPS * _EPS)  # (B, N)
+        r = torch.sqrt(dot3(d, d) + _EPS * _EPS)  # (B, N)
         u = d / r[..., None]
-        cos = (u * normals).sum(-1)
+        cos = dot3(u, normals)
         stretch = torch.exp(gamma * (1.0 - cos))
         dist = r * stretch
         c_bar = torch.exp(-((dist / sigma) ** 2))
@@ -66,9 +67,9 @@ class DirectionTerm(torch.autograd.Function):
     @staticmethod
     def forward(ctx, centres: Tensor, points: Tensor, direction: Tensor, weight: Tensor) -> Tensor:
         v = centres - points
-        length = torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)  # (B, N)
+        length = norm3(v).clamp_min_(1e-12)  # (B, N)
         unit = v / length[..., None]
-        cos = (unit * direction).sum(-1)
+        cos = dot3(unit, direction)
         if ctx.needs_input_grad[0]:
             grad = -(weight / length)[..., None] * (direction - cos[..., None] * unit)
             ctx.save_for_backward(grad)

@@ -1,0 +1,98 @@
+"""The object's signed distance at the hand's surface points, skipping those that stay outside.
+
+Every recovery step reads the object's SDF at every hand surface point (64 ShadowHand poses:
+65 536 lookups, a quarter of a step on two CPU threads), yet most of those points stand
+centimetres off the object and add nothing to the energy: E_pen counts only points inside
+(ς < 0), and E_dis only the closest point of each part the maps ask to touch.
+
+:class:`CulledHandSDF` evaluates every point on its first call and remembers, per point, the
+distance ς_ref and the position p_ref where it was last looked up. On later calls a point
+that has moved by δ = |p − p_ref| is at least ς_ref − L·δ from the surface, L being the SDF's
+Lipschitz constant (its ``lipschitz`` attribute, see :mod:`cmt_core.objects.sdf`). A point
+whose bound is positive is not looked up, unless its part is one E_dis pulls and the point
+may be that part's closest (its lower bound is within the least upper bound of the part's
+points). A skipped point reads :data:`CULLED` and gets no gradient, which is exactly what
+its real, positive and not least distance would give it. Every point that is looked up
+renews its reference, so a point drifting towards the object is looked up again as soon as
+its bound reaches zero, and no periodic full pass is needed. The energy and its gradient
+are therefore those of every point evaluated (``tests/test_sdf_culling.py`` checks that a
+recovery ends in the same poses to the last bit); only the work changes.
+
+The compaction needs the number of kept points on the host, a device synchronisation on a
+GPU, where a full lookup is cheap anyway: culling is used on CPU tensors only.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ..vec3 import norm3
+
+#: the value a skipped point reads: farther than any point looked up, so neither E_pen nor
+#: E_dis (the least value of a part) sees it
+CULLED = float("inf")
+#: slack (m) on the bound, for float32 rounding of the two lookups it compares
+ROUNDING_SLACK = 1e-5
+
+
+class CulledHandSDF:
+    """ς at hand points (B, P, 3) → (B, P), skipping points that provably do not matter.
+
+    ``sdf``: the object's SDF, a callable (B, P, 3) → (B, P); culling needs its
+    ``lipschitz`` attribute (without one, or with ``enabled=False``, every call reads every
+    point). ``parts``: (P,) the part of each hand point; ``pulled``: (B, J) bool, the parts
+    E_dis pulls towards the object in each pose.
+
+    A point is looked up when its lower bound ς_ref − L·δ is ≤ 0 (it may be inside), or
+    when its part is pulled and the bound is ≤ the part's least upper bound
+    min_q (ς_ref(q) + L·δ_q) (it may be the part's closest point, which E_dis reads).
+    """
+
+    def __init__(self, sdf, parts: Tensor, pulled: Tensor, enabled: bool = True):
+        self.sdf = sdf
+        self.parts = parts
+        self.pulled = pulled
+        self.lipschitz = getattr(sdf, "lipschitz", None)
+        self.enabled = bool(enabled) and self.lipschitz is not None
+        self._ref_points: Tensor | None = None  # (B·P, 3) where each point was last looked up
+        self._ref_sd: Tensor | None = None  # (B·P,) what it read there
+        self.last_kept_fraction = 1.0  #: share of points looked up by the last call
+
+    def _keep(self, moved: Tensor, b: int) -> Tensor:
+        """(B·P,) bool: the points to look up, from their movement since their reference."""
+        reach = self.lipschitz * moved
+        low = self._ref_sd - reach
+        keep = low <= ROUNDING_SLACK
+        if bool(self.pulled.any()):
+            index = self.parts[None].expand(b, -1)
+            high = (self._ref_sd + reach).reshape(b, -1)
+            part_high = high.new_full(self.pulled.shape, float("inf")).scatter_reduce(1, index, high, "amin")
+            candidate = self.pulled.gather(1, index) & (low.reshape(b, -1) <= part_high.gather(1, index) + ROUNDING_SLACK)
+            keep |= candidate.reshape(-1)
+        return keep
+
+    def __call__(self, points: Tensor, full: bool = False) -> Tensor:
+        """Signed distance (B, P) at ``points`` (B, P, 3); ``full`` reads every point."""
+        if not self.enabled or points.device.type != "cpu":
+            return self.sdf(points)
+        flat = points.reshape(-1, 3)
+        if full or self._ref_points is None or self._ref_points.shape != flat.shape:
+            sd = self.sdf(points)
+            # copies: the references are renewed in place, the lookups' inputs must not be
+            self._ref_points = flat.detach().clone()
+            self._ref_sd = sd.detach().reshape(-1).clone()
+            self.last_kept_fraction = 1.0
+            return sd
+        keep = self._keep(norm3(flat.detach() - self._ref_points), points.shape[0])
+        index = keep.nonzero().squeeze(1)
+        self.last_kept_fraction = index.numel() / keep.numel()
+        kept = flat.index_select(0, index)
+        values = self.sdf(kept[None])[0]
+        self._ref_points.index_copy_(0, index, kept.detach())
+        self._ref_sd.index_copy_(0, index, values.detach())
+        out = flat.new_full((flat.shape[0],), CULLED).index_copy(0, index, values)
+        return out.reshape(points.shape[:-1])
+
+
+__all__ = ["CULLED", "CulledHandSDF"]
