@@ -21,6 +21,7 @@ from cmt_core.diffusion.pointnet2 import (
     farthest_point_sample,
 )
 from cmt_core.diffusion.synthetic import synthetic_map_pair
+from cmt_core.sparse import SparseProduct
 from cmt_core.diffusion.text import HashingTextEncoder
 from cmt_core.parts import NUM_PARTS
 
@@ -154,7 +155,7 @@ def test_interpolation_backward_equals_dense_autograd():
     lv = build_geometry(x, TINY.backbone).levels[0]
     feats = torch.randn(64, 5, requires_grad=True)
     grad_out = torch.randn(256, 5)
-    pointnet2._Interpolate.apply(feats, lv.interpolation, lv.interpolation_t).backward(grad_out)
+    SparseProduct.apply(lv.interpolation, lv.interpolation_t, feats).backward(grad_out)
     dense = feats.detach().clone().requires_grad_()
     (lv.interpolation.to_dense() @ dense).backward(grad_out)
     assert torch.allclose(feats.grad, dense.grad, atol=1e-5)

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from cmt_core import build_registry
-from cmt_core.hands.articulated import ArticulatedHand, _csr_pair, _SparseProduct
+from cmt_core.hands.articulated import ArticulatedHand
+from cmt_core.sparse import SparseProduct, csr_pair
 from cmt_core.testing import load_registered_hand, random_pose
 
 ARTICULATED = [n for n in build_registry().hand_names() if isinstance(load_registered_hand(n), ArticulatedHand)]
@@ -21,7 +22,7 @@ def test_points_and_gradients_match_the_coo_product(name):
     b, L = T.shape[:2]
     columns = T[:, :, :3, :].permute(1, 3, 0, 2).reshape(4 * L, 3 * b)
     weights = torch.randn(hand._point_map.shape[0], 3 * b, generator=torch.Generator().manual_seed(0))
-    ours = _SparseProduct.apply(hand._point_csr, hand._point_csr_t, columns)
+    ours = SparseProduct.apply(hand._point_csr, hand._point_csr_t, columns)
     (g_ours,) = torch.autograd.grad((ours * weights).sum(), pose, retain_graph=True)
     plain = torch.sparse.mm(hand._point_map, columns)
     (g_plain,) = torch.autograd.grad((plain * weights).sum(), pose)
@@ -36,5 +37,5 @@ def test_points_and_gradients_match_the_coo_product(name):
 def test_sparse_product_gradcheck():
     m = torch.sparse_coo_tensor(torch.tensor([[0, 0, 1, 2], [0, 3, 1, 2]]), torch.randn(4, dtype=torch.float64), (3, 4), check_invariants=True).coalesce()
     x = torch.randn(4, 5, dtype=torch.float64, requires_grad=True)
-    csr, csr_t = _csr_pair(m)
-    assert torch.autograd.gradcheck(lambda x: _SparseProduct.apply(csr, csr_t, x), (x,))
+    csr, csr_t = csr_pair(m)
+    assert torch.autograd.gradcheck(lambda x: SparseProduct.apply(csr, csr_t, x), (x,))

@@ -99,7 +99,7 @@ INSPIRE_GAP = pytest.mark.xfail(
     strict=True,
     reason="this ShadowHand power grasp (palm and thumb base round the can) recovered with "
     "Inspire's 6 coupled joints reaches a contact error of 0.22 (target 0.1, seeds 0-7: "
-    "0.209-0.221); minimising the contact error itself from 64 starts "
+    "0.211-0.223); minimising the contact error itself from 64 starts "
     "(benchmarks/attainable_contact.py) got no lower than 0.169 (MANO: 0.099, recovery 0.098)",
 )
 ACROSS = [pytest.param(n, marks=INSPIRE_GAP) if n == "inspire" else n for n in ("inspire", "mano") if n in HANDS]
@@ -110,7 +110,7 @@ def test_across_hands(target):
     """ShadowHand maps recovered with another hand: same contact, no penetration, tips touch.
 
     MANO passes at the default seed 0 (contact error 0.098) with no margin: seeds 1-7 end at
-    0.113-0.136, and the lowest error a direct search of the contact error found is 0.099
+    0.113-0.131, and the lowest error a direct search of the contact error found is 0.099
     (benchmarks/attainable_contact.py), so a change that moves this figure is a change in
     recovery quality worth looking at, not noise to tune away.
     """

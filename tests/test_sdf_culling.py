@@ -16,6 +16,7 @@ from cmt_core.parts import NUM_PARTS
 from cmt_core.recovery import GraspRecovery, RecoveryConfig, constructive_grasp
 from cmt_core.recovery.from_maps import build_targets
 from cmt_core.recovery.init import perturb
+from cmt_core.recovery import sdf_culling
 from cmt_core.recovery.sdf_culling import CULLED, CulledHandSDF
 from cmt_core.recovery.terms import HandDepthTerms
 from cmt_core.testing import load_registered_hand
@@ -85,19 +86,41 @@ def test_culled_reads_give_the_energy_and_gradient_of_full_reads():
     assert kept[0] == 1.0 and min(kept[1:]) < 0.5, f"share of points looked up: {kept}"
 
 
+def test_small_calls_read_every_point():
+    hand = load_registered_hand("shadowhand")
+    _, sdf = can()
+    culled = CulledHandSDF(sdf, hand.surface_parts, torch.zeros(1, NUM_PARTS, dtype=torch.bool))
+    points = hand.forward(hand.make_pose(batch_size=1)).surface_points
+    assert points[..., 0].numel() < sdf_culling.MIN_POINTS
+    for _ in range(2):
+        assert torch.equal(culled(points), sdf(points))
+        assert culled.last_kept_fraction == 1.0
+
+
 def test_without_a_bound_every_point_is_read():
     hand = load_registered_hand("shadowhand")
     cloud, _ = can()
     sdf = PointCloudSDF(cloud.points.numpy(), cloud.normals.numpy())
-    culled = CulledHandSDF(sdf, hand.surface_parts, torch.ones(2, NUM_PARTS, dtype=torch.bool))
-    points = hand.forward(hand.make_pose(batch_size=2)).surface_points
+    culled = CulledHandSDF(sdf, hand.surface_parts, torch.ones(16, NUM_PARTS, dtype=torch.bool))
+    points = hand.forward(hand.make_pose(batch_size=16)).surface_points
+    assert points[..., 0].numel() >= sdf_culling.MIN_POINTS
     for _ in range(2):
         assert torch.equal(culled(points), sdf(points))
         assert culled.last_kept_fraction == 1.0
 
 
 @pytest.mark.parametrize("name", HANDS)
-def test_recovery_ends_in_the_same_poses_with_culling(name):
+def test_recovery_ends_in_the_same_poses_with_culling(name, monkeypatch):
+    monkeypatch.setattr(sdf_culling, "MIN_POINTS", 0)  # cull this small batch too
+    kept = []
+    call = sdf_culling.CulledHandSDF.__call__
+
+    def spy(self, points, full=False):
+        out = call(self, points, full)
+        kept.append(self.last_kept_fraction)
+        return out
+
+    monkeypatch.setattr(sdf_culling.CulledHandSDF, "__call__", spy)
     hand = load_registered_hand(name)
     cloud, sdf = can()
     pose = constructive_grasp(hand, sdf, cloud.points, torch.tensor([[1.0, 0.0, 0.0]]))
@@ -111,3 +134,4 @@ def test_recovery_ends_in_the_same_poses_with_culling(name):
     assert torch.equal(results[0].poses, results[1].poses)
     assert torch.equal(results[0].all_energy, results[1].all_energy)
     assert torch.equal(results[0].history, results[1].history)
+    assert min(kept) < 0.5, "the culled run skipped points"

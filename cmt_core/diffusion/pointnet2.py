@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..sparse import SparseProduct
 from .config import BackboneConfig
 
 #: Slope of the leaky ReLU in every shared MLP. PointNet++ uses ReLU after BatchNorm; here
@@ -269,22 +270,6 @@ def build_geometries(config: BackboneConfig, *clouds: Tensor) -> tuple[PointGeom
     return tuple(joint.split([c.shape[0] for c in clouds]))
 
 
-class _Interpolate(torch.autograd.Function):
-    """``W @ h`` for a sparse CSR W, with ``W^T @ grad`` (precomputed CSR) as backward.
-
-    Several times faster on CPU than autograd through a COO ``torch.sparse.mm``.
-    """
-
-    @staticmethod
-    def forward(ctx, h: Tensor, weight: Tensor, weight_t: Tensor) -> Tensor:
-        ctx.weight_t = weight_t
-        return weight @ h
-
-    @staticmethod
-    def backward(ctx, grad: Tensor):
-        return ctx.weight_t @ grad, None, None
-
-
 class SetAbstraction(nn.Module):
     """Group K neighbours around each of S centres, shared MLP (leaky ReLU), max-pool.
 
@@ -334,7 +319,7 @@ class FeaturePropagation(nn.Module):
         h = self.coarse_in(coarse)
         flat = h.reshape(-1, h.shape[-1])
         if torch.is_grad_enabled():
-            h = _Interpolate.apply(flat, level.interpolation, level.interpolation_t)
+            h = SparseProduct.apply(level.interpolation, level.interpolation_t, flat)
         else:  # sampling: skip the autograd.Function machinery
             h = level.interpolation @ flat
         if self.skip_in is not None:

@@ -9,7 +9,6 @@ primitives. The URDF hands and MANO's built-in hand are both articulated hands.
 from __future__ import annotations
 
 import abc
-import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -18,6 +17,7 @@ import torch
 from torch import Tensor
 
 from ..parts import NUM_PARTS
+from ..sparse import SparseProduct, csr_pair
 from .model import HandModel, HandState
 from .primitives import (
     Primitive,
@@ -36,32 +36,6 @@ class Keypoint:
     link: str
     xyz: tuple[float, float, float]
     fingertip: bool = False
-
-
-class _SparseProduct(torch.autograd.Function):
-    """M @ X for a fixed sparse M (R, C) and a dense X (C, n), with its transpose kept.
-
-    ``torch.sparse.mm`` transposes M in every backward pass; here M and Mᵀ are both
-    precomputed in CSR layout, so forward and backward are one sparse product each. On two
-    CPU threads, for a ShadowHand's map (1058 × 120, 4 non-zeros a row) and 64 poses:
-    0.5 ms forward + backward, against 1.7 ms with ``torch.sparse.mm`` on the COO matrix.
-    """
-
-    @staticmethod
-    def forward(ctx, matrix: Tensor, transposed: Tensor, x: Tensor) -> Tensor:
-        ctx.transposed = transposed
-        return matrix @ x
-
-    @staticmethod
-    def backward(ctx, grad: Tensor):
-        return None, None, ctx.transposed @ grad
-
-
-def _csr_pair(matrix: Tensor) -> tuple[Tensor, Tensor]:
-    """A sparse COO matrix → (M, Mᵀ), both CSR."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # "sparse CSR support is in beta"
-        return matrix.to_sparse_csr(), matrix.t().coalesce().to_sparse_csr()
 
 
 class ArticulatedHand(HandModel):
@@ -184,7 +158,7 @@ class ArticulatedHand(HandModel):
         x̃ = (x, y, z, 1) its homogeneous local position, a keypoint likewise, and a part
         centre the mean of its surface points. Stacking the transforms' top three rows as a
         (4L, 3B) matrix turns all of them into one sparse product (4 non-zeros a row; CSR,
-        with its transpose kept for the backward pass, see :class:`_SparseProduct`), and
+        with its transpose kept for the backward pass, see :mod:`cmt_core.sparse`), and
         the surface normals (x̃ = (n, 0)) into a second. On CPUs this is about twice as fast
         forward + backward as transforming per link block, because it is a handful of
         operations whatever the number of links.
@@ -195,7 +169,7 @@ class ArticulatedHand(HandModel):
         kps = self._link_rows(self._kp_links, torch.cat([self._kp_local, ones[: len(self._kp_links)]], -1), L)
         centres = (self._part_average @ pts.to_dense()).to_sparse()
         self._point_map = torch.cat([pts, kps, centres]).coalesce()  # (P + K + J, 4L)
-        self._point_csr, self._point_csr_t = _csr_pair(self._point_map)
+        self._point_csr, self._point_csr_t = csr_pair(self._point_map)
         self._centre_map = centres.to_dense()  # (J, 4L), for part centres alone
         self._normal_map = self._link_rows(self._surf_links, torch.cat([self._surf_normal_local, 0 * ones], -1), L)
 
@@ -214,7 +188,7 @@ class ArticulatedHand(HandModel):
         b, L = T.shape[:2]
         # rows 4l + k, columns 3b + i: entry T[b, l, i, k]
         columns = T[:, :, :3, :].permute(1, 3, 0, 2).reshape(4 * L, 3 * b)
-        out = _SparseProduct.apply(self._point_csr, self._point_csr_t, columns)
+        out = SparseProduct.apply(self._point_csr, self._point_csr_t, columns)
         out = out.reshape(-1, b, 3).transpose(0, 1)  # (B, P + K + J, 3)
         p, k = self._surf_local.shape[0], self._kp_local.shape[0]
         pts, kps, centres = out.split([p, k, NUM_PARTS], dim=1)

@@ -41,8 +41,8 @@ class RecoveryConfig:
     nearest_refresh: int = 20  #: steps between nearest-hand-point searches (5, 10, 20 recovered exact maps equally well)
     #: skip the object's SDF at hand points that provably stay outside it (by the SDF's
     #: Lipschitz bound) and that E_dis does not pull: the same energy and gradient, less
-    #: work (CPU tensors only; see cmt_core.recovery.sdf_culling). 64 poses × 200 steps on
-    #: two threads: 0.75× the time for ShadowHand, 0.89× Inspire, 0.85× MANO
+    #: work (CPU tensors of ≥ 8192 points only; see cmt_core.recovery.sdf_culling). 64 poses
+    #: × 200 steps on two threads: 0.75× the time for ShadowHand, 0.89× Inspire, 0.85× MANO
     cull_sdf: bool = True
     contact_threshold: float = 0.5  #: predicted contact above this marks a point "in contact"
     init_standoff: float = 0.02  #: initial palm offset from the Kabsch/contact fit along the palm normal (m)

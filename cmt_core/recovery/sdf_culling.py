@@ -19,7 +19,8 @@ are therefore those of every point evaluated (``tests/test_sdf_culling.py`` chec
 recovery ends in the same poses to the last bit); only the work changes.
 
 The compaction needs the number of kept points on the host, a device synchronisation on a
-GPU, where a full lookup is cheap anyway: culling is used on CPU tensors only.
+GPU, where a full lookup is cheap anyway: culling is used on CPU tensors only, and only for
+calls of at least :data:`MIN_POINTS` points.
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ from ..vec3 import norm3
 CULLED = float("inf")
 #: slack (m) on the bound, for float32 rounding of the two lookups it compares
 ROUNDING_SLACK = 1e-5
+#: fewer hand points than this in a call are all looked up: below it the bookkeeping costs
+#: more than the lookups it saves (ShadowHand recoveries of 200 steps on two threads, culled
+#: against full: 1.03× the time at 1 pose, 1.03× at 4, 0.98× at 8, 0.93× at 16, 0.75× at 64)
+MIN_POINTS = 8192
 
 
 class CulledHandSDF:
@@ -74,7 +79,8 @@ class CulledHandSDF:
 
     def __call__(self, points: Tensor, full: bool = False) -> Tensor:
         """Signed distance (B, P) at ``points`` (B, P, 3); ``full`` reads every point."""
-        if not self.enabled or points.device.type != "cpu":
+        if not self.enabled or points.device.type != "cpu" or points[..., 0].numel() < MIN_POINTS:
+            self.last_kept_fraction = 1.0
             return self.sdf(points)
         flat = points.reshape(-1, 3)
         if full or self._ref_points is None or self._ref_points.shape != flat.shape:
