@@ -42,11 +42,7 @@ def test_grid_lipschitz_bound_holds_and_is_tight():
 
 
 def test_lipschitz_is_claimed_only_where_it_holds():
-    closed = trimesh.creation.box((0.05, 0.05, 0.05))
-    assert MeshSDF(closed).lipschitz == 1.0
-    open_box = closed.copy()
-    open_box.update_faces(torch.arange(len(closed.faces)).numpy() != 0)  # one triangle gone
-    assert MeshSDF(open_box).lipschitz is None
+    assert MeshSDF(trimesh.creation.box((0.05, 0.05, 0.05))).lipschitz is None  # candidate triangles
     cloud, _ = can()
     assert getattr(PointCloudSDF(cloud.points.numpy(), cloud.normals.numpy()), "lipschitz", None) is None
 

@@ -24,9 +24,9 @@ Three implementations share one interface (:class:`ObjectSDF`):
 
 ``lipschitz`` (an attribute; None where no bound is known): a constant L with
 |ς(p) − ς(q)| ≤ L·|p − q| everywhere, which lets grasp recovery skip hand points that provably
-stay outside the object (:mod:`cmt_core.recovery.sdf_culling`). The exact signed distance to
-a closed surface has L = 1; a grid's interpolant has the bound its node values give it; the
-moving least-squares surface has none.
+stay outside the object (:mod:`cmt_core.recovery.sdf_culling`). A grid's interpolant has the
+bound its node values give it; :class:`MeshSDF` (candidate triangles, so not exactly the true
+distance) and the moving least-squares surface claim none.
 
 Shapes: ``points (..., 3)`` → distances ``(...)``, e.g. ``(B, N, 3) → (B, N)``.
 """
@@ -227,9 +227,10 @@ class MeshSDF:
 
             raise MeshError("cannot build a signed distance for a mesh without faces")
         self.watertight = bool(mesh.is_watertight)
-        #: the signed distance to a closed surface is 1-Lipschitz; on an open mesh the sign of
-        #: the nearest side can flip between neighbouring points, so no bound is claimed
-        self.lipschitz: float | None = 1.0 if self.watertight else None
+        #: no bound is claimed: the true signed distance to a closed surface is 1-Lipschitz, but
+        #: this one tests candidate triangles only, so it can read up to about one sample
+        #: spacing more than the truth (and an open mesh's sign can flip between neighbours)
+        self.lipschitz: float | None = None
         self.candidates = int(min(candidates, samples + len(faces)))
         # nearest tree points often share a face: query twice as many, keep the first k faces
         self._query_k = int(min(2 * self.candidates, samples + len(faces)))
