@@ -62,19 +62,33 @@ class CulledHandSDF:
         self.enabled = bool(enabled) and self.lipschitz is not None
         self._ref_points: Tensor | None = None  # (B·P, 3) where each point was last looked up
         self._ref_sd: Tensor | None = None  # (B·P,) what it read there
+        self._pulled: tuple[Tensor, Tensor, int] | None = None  # see _pulled_points
         self.last_kept_fraction = 1.0  #: share of points looked up by the last call
+
+    def _pulled_points(self, b: int) -> tuple[Tensor, Tensor]:
+        """(Q,) flat indices of the points of pulled parts, and (Q,) their (pose, part) bin."""
+        if self._pulled is None or self._pulled[2] != b:
+            index = self.parts[None].expand(b, -1)  # (B, P)
+            on = self.pulled.gather(1, index).reshape(-1)
+            flat = on.nonzero().squeeze(1)
+            bins = (torch.arange(b, device=flat.device)[:, None] * self.pulled.shape[1] + index).reshape(-1)[flat]
+            self._pulled = (flat, bins, b)
+        return self._pulled[0], self._pulled[1]
 
     def _keep(self, moved: Tensor, b: int) -> Tensor:
         """(B·P,) bool: the points to look up, from their movement since their reference."""
         reach = self.lipschitz * moved
         low = self._ref_sd - reach
         keep = low <= ROUNDING_SLACK
-        if bool(self.pulled.any()):
-            index = self.parts[None].expand(b, -1)
-            high = (self._ref_sd + reach).reshape(b, -1)
-            part_high = high.new_full(self.pulled.shape, float("inf")).scatter_reduce(1, index, high, "amin")
-            candidate = self.pulled.gather(1, index) & (low.reshape(b, -1) <= part_high.gather(1, index) + ROUNDING_SLACK)
-            keep |= candidate.reshape(-1)
+        flat, bins = self._pulled_points(b)
+        if flat.numel():
+            # a pulled part's point may be its closest unless its lower bound exceeds the
+            # least upper bound among the part's points
+            low_q = low.index_select(0, flat)
+            high_q = self._ref_sd.index_select(0, flat) + reach.index_select(0, flat)
+            part_high = high_q.new_full((self.pulled.numel(),), float("inf")).scatter_reduce(0, bins, high_q, "amin")
+            candidate = low_q <= part_high.index_select(0, bins) + ROUNDING_SLACK
+            keep.index_copy_(0, flat, keep.index_select(0, flat) | candidate)
         return keep
 
     def __call__(self, points: Tensor, full: bool = False) -> Tensor:
