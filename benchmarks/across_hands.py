@@ -41,6 +41,31 @@ OBJECTS = {
 APPROACHES = {"side": (1.0, 0.0, 0.0), "top": (0.0, 0.0, -1.0), "diagonal": (0.7071, 0.0, -0.7071)}
 
 
+def source_grasp_maps(source, cloud: ObjectCloud, sdf, approach) -> tuple[torch.Tensor, "object"]:
+    """The source hand's constructive grasp (1, 9 + D) along ``approach`` and its maps."""
+    pose = constructive_grasp(source, sdf, cloud.points, torch.tensor([approach], dtype=torch.float32))
+    with torch.no_grad():
+        maps = maps_from_hand(source, source.forward(pose), cloud.points, cloud.normals)
+    return pose, maps
+
+
+def recover_across(source, source_pose, hand, cloud: ObjectCloud, sdf, maps, config: RecoveryConfig):
+    """Recover ``hand`` from the source grasp's maps, started partly from the source's palm;
+    returns the recovery result and its metrics against the source's contact map."""
+    start = palm_aligned_pose(source, source_pose, hand)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # parts the target lacks are reported, then mapped
+        result = recover_from_maps(
+            hand, sdf, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction,
+            config=config, init_poses=start,
+        )
+    with torch.no_grad():
+        state = hand.forward(result.poses)
+        got = maps_from_hand(hand, state, cloud.points, cloud.normals)
+        metrics = evaluate_grasps(hand, state, cloud.points, sdf, contact=got.contact, reference_contact=maps.contact)
+    return result, metrics
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--source", default="shadowhand")
@@ -62,22 +87,10 @@ def main() -> None:
         sdf = cloud.sdf("grid", resolution=64)
         for approach in args.approaches:
             t0 = time.perf_counter()
-            pose = constructive_grasp(source, sdf, cloud.points, torch.tensor([APPROACHES[approach]]))
-            with torch.no_grad():
-                maps = maps_from_hand(source, source.forward(pose), cloud.points, cloud.normals)
+            pose, maps = source_grasp_maps(source, cloud, sdf, APPROACHES[approach])
             row = f"{object_name:<10}{approach:<10}{int((maps.contact > 0.5).sum()):>9}"
             for hand in targets.values():
-                start = palm_aligned_pose(source, pose, hand)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")  # parts the target lacks are reported, then mapped
-                    result = recover_from_maps(
-                        hand, sdf, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction,
-                        config=config, init_poses=start,
-                    )
-                with torch.no_grad():
-                    state = hand.forward(result.poses)
-                    got = maps_from_hand(hand, state, cloud.points, cloud.normals)
-                    m = evaluate_grasps(hand, state, cloud.points, sdf, contact=got.contact, reference_contact=maps.contact)
+                _, m = recover_across(source, pose, hand, cloud, sdf, maps, config)
                 row += f"{float(m.contact_error):>14.3f}{float(m.max_penetration_mm):>8.2f}"
             print(f"{row}{time.perf_counter() - t0:>7.1f}", flush=True)
 

@@ -25,13 +25,13 @@ import time
 import warnings
 
 import torch
-import trimesh
 
+from across_hands import APPROACHES, OBJECTS, recover_across, source_grasp_maps  # same folder
 from cmt_core import build_registry
 from cmt_core.maps import maps_from_hand
 from cmt_core.metrics import contact_error, evaluate_grasps
 from cmt_core.objects.cloud import ObjectCloud
-from cmt_core.recovery import GraspRecovery, RecoveryConfig, constructive_grasp
+from cmt_core.recovery import GraspRecovery, RecoveryConfig
 from cmt_core.recovery.energy import CM
 from cmt_core.recovery.from_maps import build_targets
 from cmt_core.recovery.init import fit_part_centres, palm_aligned_pose
@@ -72,30 +72,24 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=3)
     args = ap.parse_args()
     reg = build_registry()
-    cloud = ObjectCloud.from_mesh(trimesh.creation.cylinder(radius=0.03, height=0.10, sections=48), 1024, seed=0)
+    cloud = ObjectCloud.from_mesh(OBJECTS["can"](), 1024, seed=0)
     sdf = cloud.sdf("grid", resolution=64)
     source = reg.load_hand(args.source)
-    source_pose = constructive_grasp(source, sdf, cloud.points, torch.tensor([[1.0, 0.0, 0.0]]))
-    with torch.no_grad():
-        maps = maps_from_hand(source, source.forward(source_pose), cloud.points, cloud.normals)
+    source_pose, maps = source_grasp_maps(source, cloud, sdf, APPROACHES["side"])
     rows = []
     for name in args.targets or [n for n in reg.hand_names() if n != args.source]:
         hand = reg.load_hand(name)
+        _, m = recover_across(source, source_pose, hand, cloud, sdf, maps, RecoveryConfig())
+        recovered = float(m.contact_error)
         start = palm_aligned_pose(source, source_pose, hand)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # parts the target lacks are reported by recovery
             targets, _ = build_targets(hand, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction)
-            recovery = GraspRecovery(hand, RecoveryConfig())
-            result = recovery.recover(targets, sdf, init_poses=start)
             wide = GraspRecovery(hand, RecoveryConfig(restarts=args.starts, init_rotation_noise=0.5, init_translation_noise=0.02))
             prepared = wide.prepare_targets(targets)
             starts = wide.initial_poses(prepared, start, torch.Generator().manual_seed(args.seed))
             rep = prepared.repeat(args.starts)
             starts = fit_part_centres(hand, starts, rep.part_centres, rep.part_valid, 30)
-        with torch.no_grad():
-            st = hand.forward(result.poses)
-            got = maps_from_hand(hand, st, cloud.points, cloud.normals).contact
-            recovered = float(evaluate_grasps(hand, st, cloud.points, sdf, contact=got, reference_contact=maps.contact).contact_error)
         print(f"{name}: recovery (defaults) {recovered:.3f}; direct minimisation from {args.starts} starts:")
         final, errors = direct_minimum(hand, sdf, cloud, maps.contact, starts, args.steps)
         best = int(errors.argmin())
