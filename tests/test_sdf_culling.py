@@ -111,8 +111,8 @@ def test_recovery_ends_in_the_same_poses_with_culling(name, monkeypatch):
     kept = []
     call = sdf_culling.CulledHandSDF.__call__
 
-    def spy(self, points, full=False):
-        out = call(self, points, full)
+    def spy(self, points):
+        out = call(self, points)
         kept.append(self.last_kept_fraction)
         return out
 

@@ -38,6 +38,13 @@ class Keypoint:
     fingertip: bool = False
 
 
+def _transform_columns(T: Tensor) -> Tensor:
+    """(B, L, 4, 4) link transforms → (4L, 3B): row 4l + k, column 3b + i holds T[b, l, i, k],
+    the layout the point maps of :class:`ArticulatedHand` multiply."""
+    b, L = T.shape[:2]
+    return T[:, :, :3, :].permute(1, 3, 0, 2).reshape(4 * L, 3 * b)
+
+
 class ArticulatedHand(HandModel):
     """Base of hands built from rigid links carrying collision primitives.
 
@@ -185,9 +192,8 @@ class ArticulatedHand(HandModel):
         if pose.ndim != 2 or pose.shape[1] != self.pose_dim:
             raise ValueError(f"{self.name}: pose must have shape (B, {self.pose_dim}), got {tuple(pose.shape)}")
         T = self.link_transforms(pose)  # (B, L, 4, 4)
-        b, L = T.shape[:2]
-        # rows 4l + k, columns 3b + i: entry T[b, l, i, k]
-        columns = T[:, :, :3, :].permute(1, 3, 0, 2).reshape(4 * L, 3 * b)
+        b = T.shape[0]
+        columns = _transform_columns(T)
         out = SparseProduct.apply(self._point_csr, self._point_csr_t, columns)
         out = out.reshape(-1, b, 3).transpose(0, 1)  # (B, P + K + J, 3)
         p, k = self._surf_local.shape[0], self._kp_local.shape[0]
@@ -209,9 +215,8 @@ class ArticulatedHand(HandModel):
     def part_centres(self, pose: Tensor) -> Tensor:
         """(B, 9 + D) → (B, J, 3): :meth:`forward`'s part centres without its surface points."""
         T = self.link_transforms(pose)
-        b, L = T.shape[:2]
-        columns = T[:, :, :3, :].permute(1, 3, 0, 2).reshape(4 * L, 3 * b)
-        return (self._centre_map @ columns).reshape(-1, b, 3).transpose(0, 1)
+        b = T.shape[0]
+        return (self._centre_map @ _transform_columns(T)).reshape(-1, b, 3).transpose(0, 1)
 
     def _primitive_distances(self, points: Tensor, links: Tensor) -> Tensor:
         """points (B, N, 3), link transforms (B, L, 4, 4) → (B, M, N) per-primitive distance."""

@@ -91,13 +91,13 @@ class CulledHandSDF:
             keep.index_copy_(0, flat, keep.index_select(0, flat) | candidate)
         return keep
 
-    def __call__(self, points: Tensor, full: bool = False) -> Tensor:
-        """Signed distance (B, P) at ``points`` (B, P, 3); ``full`` reads every point."""
+    def __call__(self, points: Tensor) -> Tensor:
+        """Signed distance (B, P) at ``points`` (B, P, 3)."""
         if not self.enabled or points.device.type != "cpu" or points[..., 0].numel() < MIN_POINTS:
             self.last_kept_fraction = 1.0
             return self.sdf(points)
         flat = points.reshape(-1, 3)
-        if full or self._ref_points is None or self._ref_points.shape != flat.shape:
+        if self._ref_points is None or self._ref_points.shape != flat.shape:
             sd = self.sdf(points)
             # copies: the references are renewed in place, the lookups' inputs must not be
             self._ref_points = flat.detach().clone()
