@@ -228,3 +228,38 @@ def test_ycb_meshes_become_category_instances(tmp_path):
     assert manifest["complete"] and manifest["counts"]["objects"] == 2
     assert [r["task"] for r in manifest["items"]] == ["any"]
     assert manifest["counts"]["template_grasps"] >= 1, manifest["synthesis_yield"]
+
+
+def test_pairs_are_every_ordered_pair_of_carried_versions(built):
+    """Each template grasp's versions are the template's own grasp and the target grasps
+    carried from it; the item holds one pair for every ordered pair of distinct versions, and
+    target grasps synthesised afresh are listed as excluded, never paired."""
+    from cmt_core.grasp_file import load_grasp_file
+
+    out, manifest, _ = built
+    assert manifest["counts"]["pairs"] >= 1
+    for rec in manifest["items"]:
+        if "template" not in rec:
+            continue
+        k_template = rec["template"]["kept"]
+        versions = {k: {rec["template"]["object"]} for k in range(k_template)}
+        excluded = []
+        for t in rec["targets"]:
+            if "grasps" not in t:
+                continue
+            for g in load_grasp_file(out / t["grasps"]).grasps:
+                k, source = int(g.metrics["template_grasp"]), g.metrics["source"]
+                if source == "carried":
+                    versions[k].add(t["object"])
+                else:
+                    excluded.append((t["object"], k, source))
+        expected = {(a, b, k) for k, vs in versions.items() for a in vs for b in vs if a != b}
+        got = {(p["template"], p["target"], p["template_grasp"]) for p in rec["pairs"]}
+        assert got == expected and len(rec["pairs"]) == len(expected)
+        assert all(p["source"] == "carried" for p in rec["pairs"])
+        assert sorted(excluded) == sorted((e["target"], e["template_grasp"], e["source"]) for e in rec["excluded"])
+        for p in rec["pairs"]:
+            with np.load(out / p["file"]) as z:
+                assert str(z["template_object"]).endswith(p["template"]) and str(z["target_object"]).endswith(p["target"])
+    both_ways = [p for rec in manifest["items"] for p in rec["pairs"] if p["template"] != f"{rec['category']}_0000"]
+    assert both_ways, "a target instance serves as the template of the others too"

@@ -18,9 +18,12 @@ For every (category, task, hand) **work item**:
    lacks the task's parts is skipped and recorded;
 5. **maps**: contact, part and direction maps of every grasp on its object's cloud
    (:func:`cmt_core.maps.maps_from_hand`; ``.npz`` with (K, N) arrays);
-6. **pairs**: per target grasp, one ``.npz`` for the diffusion trainer
-   (:func:`cmt_core.diffusion.data.write_map_pair`): template maps of template grasp k,
-   target maps of its target grasp, and the task's paraphrases as ``task_text``;
+6. **pairs**: every instance holding a version of template grasp k (the template itself and
+   each target it was carried to) is a template for every other: all T·(T−1) ordered pairs
+   of the T versions, one ``.npz`` each for the diffusion trainer
+   (:func:`cmt_core.diffusion.data.write_map_pair`) with the task's paraphrases as
+   ``task_text``. Target grasps synthesised afresh are no transfer of grasp k: they stay
+   out of the pairs and are listed under ``excluded`` in the item record;
 7. an **item record** (``items/<id>.json``) written last, listing outputs and yields.
 
 Then ``manifest.json`` is rebuilt from every item record under the folder (sorted, no
@@ -35,7 +38,7 @@ Layout under ``DIR``::
     tasks/<cat>.json                      task names, parts, approach, texts
     grasps/<cat>/<task>/<hand>/<object>.json
     maps/<cat>/<task>/<hand>/<object>.npz
-    pairs/<cat>/<task>/<hand>/<object>_g<k>.npz    ← point ``cmt train --data DIR/pairs`` here
+    pairs/<cat>/<task>/<hand>/<target>_from_<template>_g<k>.npz   ← ``cmt train --data DIR/pairs``
     items/<cat>__<task>__<hand>.json
     manifest.json
 
@@ -63,6 +66,9 @@ from ..synthesis import GraspSynthesis, SynthesisConfig, TaskRegion
 from ..synthesis.errors import DatasetError, SynthesisError
 
 FORMAT = "cmt-dataset/1"
+#: How an item's pairs are formed: every ordered pair of the versions of a template grasp
+#: (template instance + targets it was carried to); synthesised target grasps excluded.
+PAIRING = "all-ordered-carried/1"
 TASK_FREE = "any"  #: task slug of task-free grasps
 
 
@@ -81,6 +87,9 @@ class DatasetProfile:
     refine_steps: int  #: optimisation steps when carrying a grasp to a target
     refine_copies: int  #: restarts per carried grasp
     template_seed: int = 0  #: the fixed template instance of every category
+    #: Synthesise a fresh target grasp where no restart of a carried one is accepted. Such
+    #: a grasp is no transfer and never enters a pair, so profiles for training skip it.
+    fresh_fallback: bool = True
 
     def describe(self) -> dict:
         d = asdict(self)
@@ -103,7 +112,12 @@ def _config_dict(cfg: SynthesisConfig) -> dict:
 #: hand (1.4 h under heavier load); two hands fit the two-hour budget. The SAPIEN backend
 #: costs ~1.2 s per simulated grasp (5 trials) on top and, at the time of writing, accepts
 #: almost none of these grasps (0/24 MANO, 1/24 ShadowHand), so build with
-#: ``--simulator geometry`` until that is resolved. ``full``: clusters (shard it).
+#: ``--simulator geometry`` until that is resolved. ``transfer``: the set the shipped model
+#: is trained on: 24 categories × 2 tasks, 12 targets, 3 template grasps found with more
+#: restarts (48 × up to 4 rounds), every carried grasp refined from 6 restarts and no fresh
+#: fallback synthesis (its grasps would not be paired); all ordered pairs of the versions of
+#: each grasp make ~4,000 ShadowHand pairs in about an hour on two shards (README).
+#: ``full``: clusters (shard it).
 PROFILES: dict[str, DatasetProfile] = {
     "tiny": DatasetProfile(
         name="tiny", categories=("cylinder_bottle", "hammer"), targets=1, tasks=1, grasps=2, num_points=512,
@@ -115,6 +129,11 @@ PROFILES: dict[str, DatasetProfile] = {
         name="default", categories=None, targets=3, tasks=2, grasps=3, num_points=2048,
         synthesis=SynthesisConfig(steps=200, restarts=12, max_rounds=2, trials=5),
         refine_steps=80, refine_copies=2,
+    ),
+    "transfer": DatasetProfile(
+        name="transfer", categories=None, targets=12, tasks=2, grasps=3, num_points=2048,
+        synthesis=SynthesisConfig(steps=200, restarts=48, max_rounds=4, trials=5),
+        refine_steps=100, refine_copies=6, fresh_fallback=False,
     ),
     "full": DatasetProfile(
         name="full", categories=None, targets=20, tasks=None, grasps=16, num_points=2048,
@@ -457,8 +476,10 @@ class DatasetBuilder:
     def maps_path(self, item: WorkItem, inst: Instance) -> Path:
         return self.out / "maps" / item.category / item.task_slug / item.hand / f"{inst.name}.npz"
 
-    def pair_path(self, item: WorkItem, inst: Instance, k: int) -> Path:
-        return self.out / "pairs" / item.category / item.task_slug / item.hand / f"{inst.name}_g{k}.npz"
+    def pair_path(self, item: WorkItem, template: Instance, target: Instance, k: int) -> Path:
+        """``pairs/<cat>/<task>/<hand>/<target>_from_<template>_g<k>.npz``."""
+        return (self.out / "pairs" / item.category / item.task_slug / item.hand
+                / f"{target.name}_from_{template.name}_g{k}.npz")
 
     def _load_grasps(self, path: Path, hand) -> GraspSet | None:
         if not path.is_file():
@@ -518,7 +539,7 @@ class DatasetBuilder:
         attempted, accepted = res.attempted, res.accepted
         rejected = {f"refine_{r}": n for r, n in res.rejected.items()}
         missing = [j for j in range(k) if best[j] is None]
-        if missing:
+        if missing and p.fresh_fallback:
             fresh = synth.run(len(missing), seed=seed + 1)
             attempted += fresh.attempted
             accepted += fresh.accepted
@@ -570,10 +591,13 @@ class DatasetBuilder:
         self._emit("maps", path)
         return out
 
-    def ensure_pair(self, item: WorkItem, template: Instance, tmaps, target: Instance, amaps, k_template: int, row: int) -> Path:
+    def ensure_pair(self, item: WorkItem, template: Instance, tmaps, t_row: int, target: Instance, amaps, a_row: int,
+                    k_template: int) -> Path:
+        """One pair file: row ``t_row`` of ``template``'s maps → row ``a_row`` of ``target``'s,
+        both versions of template grasp ``k_template``. Kept when it exists and validates."""
         from ..diffusion.data import ARRAY_KEYS, make_map_pair, write_map_pair
 
-        path = self.pair_path(item, target, k_template)
+        path = self.pair_path(item, template, target, k_template)
         n = self.profile.num_points
         shapes = {key: ((n, 3) if key.endswith(("points", "direction")) else (n,)) for key in ARRAY_KEYS}
         shapes["task_text"] = None
@@ -583,8 +607,8 @@ class DatasetBuilder:
         acloud, _, _ = self.ensure_cloud(target)
         texts = [_task_free_text(item.category)] if item.task is None else list(item.task.texts)
         sample = make_map_pair(
-            tcloud.points.numpy(), tmaps["contact"][k_template], tmaps["part"][k_template], tmaps["direction"][k_template],
-            acloud.points.numpy(), amaps["contact"][row], amaps["part"][row], amaps["direction"][row],
+            tcloud.points.numpy(), tmaps["contact"][t_row], tmaps["part"][t_row], tmaps["direction"][t_row],
+            acloud.points.numpy(), amaps["contact"][a_row], amaps["part"][a_row], amaps["direction"][a_row],
             texts[0], target_object=f"{target.category}/{target.name}",
         )
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -601,6 +625,26 @@ class DatasetBuilder:
         self._emit("pair", path)
         return path
 
+    def ensure_pairs(self, item: WorkItem, versions: dict[int, list[tuple[Instance, dict, int]]]) -> list[dict]:
+        """Every ordered pair of versions of each template grasp (paper Sec. 4's pairs,
+        generalised: any instance holding a version of grasp k is a template for the others).
+
+        ``versions``: template grasp k → [(instance, its maps, row of grasp k in them)], the
+        template instance first. Only the template's own grasp and *carried* target grasps
+        count as versions; a target grasp synthesised afresh is no transfer of grasp k.
+        T versions give T·(T−1) pairs. Returns the pair records (file, objects, grasp, source).
+        """
+        records = []
+        for k in sorted(versions):
+            for a, (t_inst, t_maps, t_row) in enumerate(versions[k]):
+                for b, (a_inst, a_maps, a_row) in enumerate(versions[k]):
+                    if a == b:
+                        continue
+                    path = self.ensure_pair(item, t_inst, t_maps, t_row, a_inst, a_maps, a_row, k)
+                    records.append({"file": _rel(path, self.out), "template": t_inst.name, "target": a_inst.name,
+                                    "template_grasp": k, "source": "carried"})
+        return records
+
     # ------------------------------------------------------------------ one work item
     def item_path(self, item: WorkItem) -> Path:
         return self.out / "items" / f"{item.file_stem}.json"
@@ -612,7 +656,8 @@ class DatasetBuilder:
             self.ensure_cloud(inst)
         self.write_tasks(item.category)
         record = {"id": item.id, "category": item.category, "task": item.task_slug, "hand": item.hand,
-                  "task_parts": None if item.task is None else list(item.task.parts), "targets": [], "pairs": []}
+                  "task_parts": None if item.task is None else list(item.task.parts), "targets": [], "pairs": [],
+                  "excluded": [], "pairing": PAIRING}
         t_parts = set(template.labelled().present_parts())
         if item.task is not None and not item.task.applies_to(t_parts):
             record["skipped"] = f"template {template.name} lacks the task's parts {list(item.task.parts)}"
@@ -627,6 +672,7 @@ class DatasetBuilder:
                 record["template"] = {"object": template.name, "grasps": _rel(self.grasp_path(item, template), self.out),
                                       "maps": _rel(self.maps_path(item, template), self.out),
                                       "kept": len(tgs.grasps), "synthesis": tgs.extra["synthesis"]}
+                versions = {k: [(template, tmaps, k)] for k in range(len(tgs.grasps))}
                 for inst in targets:
                     entry = {"object": inst.name}
                     if item.task is not None and not item.task.applies_to(set(inst.labelled().present_parts())):
@@ -645,17 +691,20 @@ class DatasetBuilder:
                     record["targets"].append(entry)
                     for row, g in enumerate(ags.grasps):
                         k = int(g.metrics.get("template_grasp", row))
-                        pair = self.ensure_pair(item, template, tmaps, inst, amaps, k, row)
-                        record["pairs"].append({"file": _rel(pair, self.out), "target": inst.name, "template_grasp": k,
-                                                "source": g.metrics.get("source", "synthesised")})
+                        source = g.metrics.get("source", "synthesised")
+                        if source == "carried" and k < len(tgs.grasps):
+                            versions[k].append((inst, amaps, row))
+                        else:
+                            record["excluded"].append({"target": inst.name, "template_grasp": k, "source": source})
+                record["pairs"] = self.ensure_pairs(item, versions)
         atomic_write_text(self.item_path(item), json.dumps(record, indent=1, sort_keys=True) + "\n")
         self._emit("item", self.item_path(item))
         return record
 
     def _item_done(self, item: WorkItem) -> bool:
         rec = _json_ok(self.item_path(item))
-        if rec is None or rec.get("id") != item.id:
-            return False
+        if rec is None or rec.get("id") != item.id or rec.get("pairing") != PAIRING:
+            return False  # a record of older pairing is redone (its grasps and maps are kept)
         files = [p["file"] for p in rec.get("pairs", [])]
         if "template" in rec:
             files += [rec["template"]["grasps"], rec["template"]["maps"]]
@@ -712,6 +761,7 @@ def build_manifest(out: str | Path, expected: Iterable[str] | None = None) -> di
     per_task: dict[str, int] = {}
     per_hand: dict[str, int] = {}
     sources: dict[str, int] = {}
+    excluded = 0
     syn = {"template": [0, 0], "target": [0, 0]}
     objects = set()
     for r in records:
@@ -722,6 +772,7 @@ def build_manifest(out: str | Path, expected: Iterable[str] | None = None) -> di
         per_hand[r["hand"]] = per_hand.get(r["hand"], 0) + n
         for pr in r.get("pairs", []):
             sources[pr["source"]] = sources.get(pr["source"], 0) + 1
+        excluded += len(r.get("excluded", []))
         if "template" in r:
             objects.add(f"{r['category']}/{r['template']['object']}")
             s = r["template"]["synthesis"]
@@ -745,6 +796,7 @@ def build_manifest(out: str | Path, expected: Iterable[str] | None = None) -> di
             "template_grasps": sum(r.get("template", {}).get("kept", 0) for r in records),
             "target_grasps": sum(t.get("kept", 0) for r in records for t in r.get("targets", [])),
             "pairs_by_source": dict(sorted(sources.items())),
+            "target_grasps_not_paired": excluded,
             "pairs_per_category": dict(sorted(per_cat.items())),
             "pairs_per_task": dict(sorted(per_task.items())),
             "pairs_per_hand": dict(sorted(per_hand.items())),
@@ -781,6 +833,7 @@ def merge(out: str | Path, registry=None) -> dict:
         tasks=prof["tasks"], grasps=prof["grasps"], num_points=prof["num_points"],
         synthesis=_synthesis_from_dict(prof["synthesis"]), refine_steps=prof["refine_steps"],
         refine_copies=prof["refine_copies"], template_seed=prof["template_seed"],
+        fresh_fallback=prof.get("fresh_fallback", True),
     )
     builder = DatasetBuilder(out, profile, settings["hands"], seed=settings["seed"], registry=registry,
                              simulator=None if settings["simulator"] == "default" else settings["simulator"],
