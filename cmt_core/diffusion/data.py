@@ -37,7 +37,9 @@ the same epoch gives the same samples, which makes resumed training reproducible
 from __future__ import annotations
 
 import hashlib
+import math
 import os
+import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -220,13 +222,32 @@ def _resample(n: int, num: int | None, rng: np.random.Generator) -> np.ndarray |
     return np.concatenate([np.arange(n), rng.choice(n, size=num - n, replace=True)])
 
 
-class _PairSource(Dataset):
-    """Shared resampling logic over some way of fetching raw pairs."""
+def rotate_about_up(pair: dict[str, Any], angle: float) -> dict[str, Any]:
+    """The same rotation by ``angle`` (radians) about the up axis (+z) applied to both
+    clouds and both direction maps: the pair stays a valid pair (contact and part maps are
+    per point and do not change)."""
+    c, s = math.cos(angle), math.sin(angle)
+    rot = torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float32)
+    out = dict(pair)
+    for side in ("template", "target"):
+        for name in ("points", "direction"):
+            key = f"{side}_{name}"
+            out[key] = pair[key] @ rot.T
+    return out
 
-    def __init__(self, num_points: int | None, seed: int, train: bool):
+
+class _PairSource(Dataset):
+    """Shared resampling (and, for training, augmentation) over some way of fetching raw pairs.
+
+    ``yaw``: training accesses rotate the whole pair about the up axis by an angle drawn
+    uniformly from [−yaw, yaw] radians (:func:`rotate_about_up`); 0 turns it off.
+    """
+
+    def __init__(self, num_points: int | None, seed: int, train: bool, yaw: float = 0.0):
         self.num_points = num_points
         self.seed = int(seed)
         self.train = train
+        self.yaw = float(yaw)
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -238,6 +259,10 @@ class _PairSource(Dataset):
 
     def object_id(self, index: int) -> str:  # pragma: no cover
         raise NotImplementedError
+
+    def template_id(self, index: int) -> str:
+        """Template object id of pair ``index`` ("" where the pair does not say)."""
+        return ""
 
     def __getitem__(self, index: int) -> dict[str, Any]:
         arrays, texts, obj = self._raw(index)
@@ -253,6 +278,8 @@ class _PairSource(Dataset):
                 )
         out["task_text"] = texts[int(rng.integers(len(texts)))] if self.train else texts[0]
         out["target_object"] = obj
+        if self.train and self.yaw > 0:
+            out = rotate_about_up(out, float(rng.uniform(-self.yaw, self.yaw)))
         return out
 
 
@@ -271,9 +298,11 @@ class MapPairDataset(_PairSource):
         *,
         seed: int = 0,
         train: bool = True,
+        yaw: float = 0.0,
     ):
-        super().__init__(num_points, seed, train)
+        super().__init__(num_points, seed, train, yaw)
         self.files = find_map_pair_files(source)
+        self._ids: dict[int, tuple[str, str]] = {}
 
     def __len__(self) -> int:
         return len(self.files)
@@ -301,12 +330,22 @@ class MapPairDataset(_PairSource):
         validate_map_pair({k: torch.from_numpy(np.asarray(v)) for k, v in arrays.items()}, str(path))
         return arrays, texts, obj or path.stem
 
+    def _object_ids(self, index: int) -> tuple[str, str]:
+        if index not in self._ids:
+            path = self.files[index]
+            with np.load(path, allow_pickle=False) as z:
+                target = str(z["target_object"]) if "target_object" in z.files else ""
+                template = str(z["template_object"]) if "template_object" in z.files else ""
+            self._ids[index] = (target or path.stem, template)
+        return self._ids[index]
+
     def object_id(self, index: int) -> str:
         """Target object id of pair ``index`` (``target_object`` key, else the file stem)."""
-        path = self.files[index]
-        with np.load(path, allow_pickle=False) as z:
-            obj = str(z["target_object"]) if "target_object" in z.files else ""
-        return obj or path.stem
+        return self._object_ids(index)[0]
+
+    def template_id(self, index: int) -> str:
+        """Template object id of pair ``index`` (``template_object`` key, else "")."""
+        return self._object_ids(index)[1]
 
 
 class InMemoryMapPairs(_PairSource):
@@ -315,8 +354,9 @@ class InMemoryMapPairs(_PairSource):
     Each pair may carry ``task_text`` as a string or a list of strings.
     """
 
-    def __init__(self, pairs: Sequence[Mapping[str, Any]], num_points: int | None = None, *, seed: int = 0, train: bool = True):
-        super().__init__(num_points, seed, train)
+    def __init__(self, pairs: Sequence[Mapping[str, Any]], num_points: int | None = None, *, seed: int = 0, train: bool = True,
+                 yaw: float = 0.0):
+        super().__init__(num_points, seed, train, yaw)
         self.pairs = []
         for i, pair in enumerate(pairs):
             validate_map_pair(pair, f"pair {i}")
@@ -326,6 +366,7 @@ class InMemoryMapPairs(_PairSource):
                 raise MapPairError(f"pair {i}: needs a task_text")
             arrays = {k: np.asarray(torch.as_tensor(pair[k]).numpy()) for k in ARRAY_KEYS}
             self.pairs.append((arrays, texts, str(pair.get("target_object", "")) or f"pair-{i}"))
+        self.templates = [str(pair.get("template_object", "")) for pair in pairs]
 
     def __len__(self) -> int:
         return len(self.pairs)
@@ -335,6 +376,9 @@ class InMemoryMapPairs(_PairSource):
 
     def object_id(self, index: int) -> str:
         return self.pairs[index][2]
+
+    def template_id(self, index: int) -> str:
+        return self.templates[index]
 
 
 def collate_map_pairs(samples: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -355,21 +399,31 @@ def collate_map_pairs(samples: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return batch
 
 
-def split_by_object(dataset: _PairSource, val_fraction: float, seed: int = 0) -> tuple[list[int], list[int]]:
-    """Train / validation indices with whole target objects held out.
+def split_by_object(dataset: _PairSource, val_fraction: float, seed: int = 0,
+                    pattern: str | None = None) -> tuple[list[int], list[int]]:
+    """Train / validation indices with whole objects held out.
 
-    About ``val_fraction`` of the distinct target objects (at least one when there are two
-    or more, chosen by a seeded hash so the split is stable) go to validation. With a single
-    object there is nothing to hold out: both lists are all pairs.
+    The held-out objects: those whose id matches the regular expression ``pattern``
+    (e.g. ``"_000[78]$"``: instances 7 and 8 of every category), else about
+    ``val_fraction`` of the distinct target objects (at least one when there are two or
+    more, chosen by a seeded hash so the split is stable). A training pair touches no
+    held-out object, as target or as template; a validation pair has a held-out target and
+    a template that is not held out (a known template, a novel object). With a single object
+    and no pattern there is nothing to hold out: both lists are all pairs.
     """
     ids = [dataset.object_id(i) for i in range(len(dataset))]
+    templates = [dataset.template_id(i) for i in range(len(dataset))]
     objects = sorted(set(ids))
-    if len(objects) < 2 or val_fraction <= 0:
-        every = list(range(len(dataset)))
-        return every, (every if val_fraction > 0 else [])
-    ranked = sorted(objects, key=lambda o: hashlib.sha256(f"{seed}:{o}".encode()).hexdigest())
-    n_val = min(len(objects) - 1, max(1, round(val_fraction * len(objects))))
-    held = set(ranked[:n_val])
-    train = [i for i, o in enumerate(ids) if o not in held]
-    val = [i for i, o in enumerate(ids) if o in held]
+    if pattern:
+        regex = re.compile(pattern)
+        held = {o for o in set(ids) | set(templates) if o and regex.search(o)}
+    else:
+        if len(objects) < 2 or val_fraction <= 0:
+            every = list(range(len(dataset)))
+            return every, (every if val_fraction > 0 else [])
+        ranked = sorted(objects, key=lambda o: hashlib.sha256(f"{seed}:{o}".encode()).hexdigest())
+        n_val = min(len(objects) - 1, max(1, round(val_fraction * len(objects))))
+        held = set(ranked[:n_val])
+    train = [i for i, (o, t) in enumerate(zip(ids, templates)) if o not in held and t not in held]
+    val = [i for i, (o, t) in enumerate(zip(ids, templates)) if o in held and t not in held]
     return train, val

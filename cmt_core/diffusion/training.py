@@ -43,7 +43,9 @@ from torch import Tensor
 from torch.utils.data import DataLoader
 
 from ..errors import CheckpointError, CmtError
-from .checkpoint import load_checkpoint, read_checkpoint_config, resolve_checkpoint, save_checkpoint, write_latest
+from .checkpoint import (
+    load_checkpoint, read_checkpoint_config, resolve_checkpoint, save_checkpoint, upgrade_model_dict, write_latest,
+)
 from .config import ModelConfig, _build, read_config_file
 from .data import MapPairDataset, _PairSource, collate_map_pairs, split_by_object
 from .model import CascadedTransferModel
@@ -64,6 +66,11 @@ class TrainConfig:
     val_every: int = 500
     val_at_start: bool = True  #: validate the untrained model too (step 0), as a baseline
     val_fraction: float = 0.1  #: share of target objects held out (when no --val-data)
+    #: Regular expression of the object ids held out instead of ``val_fraction`` (e.g.
+    #: ``"_000[78]$"``: instances 7 and 8 of every category); "" uses ``val_fraction``.
+    val_objects: str = ""
+    #: Rotate each training pair about the up axis by up to this many radians (0: off).
+    yaw_augment: float = 0.0
     val_max_pairs: int = 32
     val_sampler_steps: int = 10  #: DDIM steps for validation sampling
     checkpoint_every: int = 500
@@ -105,6 +112,14 @@ class TrainResult:
 def contact_error(predicted: Tensor, truth: Tensor) -> Tensor:
     """Per-pair RMS over points of (predicted - true) contact: (B, N), (B, N) -> (B,)."""
     return (predicted - truth).square().mean(-1).sqrt()
+
+
+def contact_iou(predicted: Tensor, truth: Tensor, threshold: float = 0.5) -> Tensor:
+    """Per-pair intersection over union of the points with contact >= ``threshold``:
+    (B, N), (B, N) -> (B,); 1 where neither map has such a point."""
+    p, t = predicted >= threshold, truth >= threshold
+    union = (p | t).sum(-1)
+    return torch.where(union > 0, (p & t).sum(-1) / union.clamp(min=1), torch.ones_like(union, dtype=torch.float32)).float()
 
 
 # ------------------------------------------------------------------------- distributed
@@ -192,8 +207,10 @@ def validate(
     batch_size: int,
     sampler_steps: int,
     seed: int,
+    ious: list[float] | None = None,
 ) -> float:
-    """Mean contact error (RMS per point) of sampled contact maps on ``indices``."""
+    """Mean contact error (RMS per point) of sampled contact maps on ``indices``; with
+    ``ious`` given, each pair's contact IoU (points with contact >= 0.5) is appended to it."""
     if not indices:
         return float("nan")
     errors = []
@@ -207,6 +224,8 @@ def validate(
             sampler="ddim", steps=sampler_steps, generator=gen, stop_after="contact",
         )
         errors.append(contact_error(out["contact"].cpu(), batch["target_contact"]))
+        if ious is not None:
+            ious.extend(contact_iou(out["contact"].cpu(), batch["target_contact"]).tolist())
     return float(torch.cat(errors).mean())
 
 
@@ -289,7 +308,7 @@ def train(
         except CheckpointError as exc:
             raise CheckpointError(f"--resume: {exc}") from exc
         meta = read_checkpoint_config(out)
-        saved_cfg = ModelConfig.from_dict(meta["model"])
+        saved_cfg = ModelConfig.from_dict(upgrade_model_dict(meta["model"]))
         loaded = load_checkpoint(out, map_location=dev, expected_config=mcfg or saved_cfg, text_encoder=text_encoder)
         mcfg = loaded.model.config
         start_step = loaded.step
@@ -298,15 +317,17 @@ def train(
     torch.manual_seed(tcfg.seed + 7919 * info.rank)
     random.seed(tcfg.seed + info.rank)
 
-    dataset = MapPairDataset(data, num_points=mcfg.num_points, seed=tcfg.seed, train=True)
+    dataset = MapPairDataset(data, num_points=mcfg.num_points, seed=tcfg.seed, train=True, yaw=tcfg.yaw_augment)
     if val_data is not None:
         train_idx = list(range(len(dataset)))
         val_set: _PairSource = MapPairDataset(val_data, num_points=mcfg.num_points, seed=tcfg.seed, train=False)
         val_idx = list(range(len(val_set)))
     else:
-        train_idx, val_idx = split_by_object(dataset, tcfg.val_fraction, tcfg.seed)
+        train_idx, val_idx = split_by_object(dataset, tcfg.val_fraction, tcfg.seed, tcfg.val_objects or None)
         val_set = MapPairDataset(dataset.files, num_points=mcfg.num_points, seed=tcfg.seed, train=False)
-    val_idx = val_idx[: tcfg.val_max_pairs]
+    if len(val_idx) > tcfg.val_max_pairs:  # evenly spread over categories and tasks
+        val_idx = [val_idx[round(i * (len(val_idx) - 1) / (tcfg.val_max_pairs - 1))] for i in range(tcfg.val_max_pairs)] \
+            if tcfg.val_max_pairs > 1 else val_idx[:1]
     if not train_idx:
         raise CmtError("no training pairs left after holding out validation objects; lower train.val_fraction")
 
@@ -348,11 +369,15 @@ def train(
     def run_validation(step: int) -> None:
         if info.is_main and val_idx:
             t0 = time.perf_counter()
-            err = validate(model, val_set, val_idx, batch_size=tcfg.batch_size, sampler_steps=tcfg.val_sampler_steps, seed=tcfg.seed)
-            entry = {"step": step, "val_contact_error": err, "val_pairs": len(val_idx), "seconds": time.perf_counter() - t0}
-            result.validation.append({"step": step, "val_contact_error": err})
+            ious: list[float] = []
+            err = validate(model, val_set, val_idx, batch_size=tcfg.batch_size, sampler_steps=tcfg.val_sampler_steps,
+                           seed=tcfg.seed, ious=ious)
+            iou = sum(ious) / len(ious)
+            entry = {"step": step, "val_contact_error": err, "val_contact_iou": iou, "val_pairs": len(val_idx),
+                     "seconds": time.perf_counter() - t0}
+            result.validation.append({"step": step, "val_contact_error": err, "val_contact_iou": iou})
             record(entry)
-            say(f"step {step}: validation contact error {err:.4f} on {len(val_idx)} pairs")
+            say(f"step {step}: validation contact error {err:.4f}, contact IoU {iou:.3f} on {len(val_idx)} pairs")
         _barrier(info)
 
     def checkpoint(step: int) -> None:
