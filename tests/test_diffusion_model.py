@@ -10,7 +10,7 @@ import torch
 
 from cmt_core.diffusion import pointnet2
 from cmt_core.diffusion.adaptation import CrossAttentionAdapter
-from cmt_core.diffusion.config import AblationConfig, BackboneConfig, ModelConfig
+from cmt_core.diffusion.config import AblationConfig, BackboneConfig, ModelConfig, PriorConfig
 from cmt_core.diffusion.data import collate_map_pairs
 from cmt_core.diffusion.model import CascadedTransferModel, TransferStage, stage_specs
 from cmt_core.diffusion.pointnet2 import (
@@ -237,6 +237,59 @@ def test_every_switch_trains_and_samples(switch, batch):
     assert torch.equal(out["part"], out["part_probs"].argmax(-1))
     assert out["direction"].shape == (b, n, 3)
     assert torch.allclose(out["direction"].norm(dim=-1), torch.ones(b, n), atol=1e-4)
+
+
+#: The design switches beyond the paper (ModelConfig.prior, ModelConfig.prediction).
+DESIGNS = {
+    "prior_x0": {},
+    "prior_eps": {"prediction": "epsilon"},
+    "no_prior_x0": {"prior": PriorConfig(enabled=False)},
+    "paper_design": {"prior": PriorConfig(enabled=False), "prediction": "epsilon"},
+}
+
+
+@pytest.mark.parametrize("design", list(DESIGNS), ids=list(DESIGNS))
+def test_every_design_switch_trains_and_samples(design, batch):
+    torch.manual_seed(0)
+    model = CascadedTransferModel(dataclasses.replace(TINY, **DESIGNS[design]), text_encoder=ENCODER)
+    terms = model.loss(batch)
+    assert all(math.isfinite(float(v.detach())) for v in terms.values())
+    terms["total"].backward()
+    assert not [n for n, p in model.named_parameters() if p.grad is None]
+    out = sample(model, batch)
+    b, n = batch["target_points"].shape[:2]
+    assert out["contact"].shape == (b, n) and 0 <= float(out["contact"].min()) <= float(out["contact"].max()) <= 1
+    assert torch.allclose(out["direction"].norm(dim=-1), torch.ones(b, n), atol=1e-4)
+    assert (model.stages["contact"].prior_channels > 0) == model.config.prior.enabled
+
+
+def test_x0_prediction_is_the_clean_map_target(batch):
+    """With prediction = "sample" the diffusion term is the MSE to x_0, with "epsilon" to the
+    noise: the same weights and noise draw give the two losses the paper's relation."""
+    torch.manual_seed(0)
+    model = CascadedTransferModel(TINY, text_encoder=ENCODER)
+    eps_model = CascadedTransferModel(dataclasses.replace(TINY, prediction="epsilon"), text_encoder=ENCODER)
+    eps_model.load_state_dict(model.state_dict())
+    gen = lambda: torch.Generator().manual_seed(5)  # noqa: E731
+    a, b = model(batch, generator=gen()), eps_model(batch, generator=gen())
+    assert torch.allclose(a["contact_recon"], b["contact_recon"])  # same template branch
+    assert not torch.allclose(a["contact_diff"], b["contact_diff"])  # different regression target
+
+
+def test_the_prior_reaches_every_target_point(batch):
+    """Changing the template's contact at one spot changes the prior channels of the target
+    points that lie there, and so the model's output there, without any training."""
+    torch.manual_seed(0)
+    model = CascadedTransferModel(TINY, text_encoder=ENCODER)
+    stage = model.stages["contact"]
+    tp, ap = batch["template_points"], batch["target_points"]
+    base = {m: batch[f"template_{m}"] for m in ("contact", "part", "direction")}
+    corr = model._correspondence(tp, ap)
+    changed = dict(base, contact=torch.zeros_like(base["contact"]))
+    p0, p1 = stage.prior(base, corr), stage.prior(changed, corr)
+    assert p0.shape == (*ap.shape[:2], stage.prior_channels)
+    moved = (p0 - p1).abs().amax(-1) > 1e-6
+    assert bool(moved.any()) and bool((p1[..., 0] == 0).all())
 
 
 def test_ablations_change_the_architecture():

@@ -15,7 +15,7 @@ import torch
 from cmt_core.cli import train as train_cli
 from cmt_core.diffusion.checkpoint import load_checkpoint
 from cmt_core.diffusion.config import ModelConfig
-from cmt_core.diffusion.data import write_map_pair
+from cmt_core.diffusion.data import collate_map_pairs, write_map_pair
 from cmt_core.diffusion.synthetic import synthetic_map_pair
 from cmt_core.diffusion.text import HashingTextEncoder
 from cmt_core.diffusion.training import TrainConfig, epoch_batches, DistInfo, train
@@ -185,3 +185,39 @@ def test_run_config_reads_toml(tmp_path):
     path.write_text("[modle]\n")
     with pytest.raises(ValueError, match="unknown tables"):
         load_run_config(path)
+
+
+def _copy_pairs(num_points: int) -> tuple[list[dict], torch.Tensor]:
+    """Two templates on one object that differ only in where the contact is (two task axes),
+    each carried to a stretched copy of the object, both with the same neutral text."""
+    from cmt_core.diffusion.data import make_map_pair
+    from cmt_core.diffusion.synthetic import TASKS, synthetic_maps, synthetic_object
+
+    g = torch.Generator().manual_seed(3)
+    template = synthetic_object(num_points, g)
+    target = template[torch.randperm(num_points, generator=g)] * torch.tensor([1.3, 0.8, 1.1])
+    pairs = []
+    for task in sorted(TASKS)[:2]:
+        tm, am = synthetic_maps(template, task), synthetic_maps(target, task)
+        pairs.append(make_map_pair(template, tm["contact"], tm["part"], tm["direction"], target, am["contact"], am["part"],
+                                   am["direction"], task_text="pick it up", target_object=f"copy-{task}"))
+    return pairs, target
+
+
+def test_tiny_model_copies_the_template_it_is_given(tmp_path):
+    """Trained on two templates of one object with the same text, the model's sampled
+    target contact follows whichever template it is given (the maps come from the template,
+    not from the text or the target's shape)."""
+    pairs, _ = _copy_pairs(TINY.num_points)
+    for i, pair in enumerate(pairs):
+        write_map_pair(tmp_path / "pairs" / f"p{i}.npz", pair)
+    result = train(tmp_path / "pairs", tmp_path / "run", model_config=TINY, val_data=tmp_path / "pairs", progress=False,
+                   train_config=quiet(lr=4e-3, max_steps=150, batch_size=4))
+    model = load_checkpoint(result.checkpoint).model
+    batch = collate_map_pairs([{**p, "task_text": "pick it up"} for p in pairs])
+    out = model.sample(batch["template_points"], batch["template_contact"], batch["template_part"],
+                       batch["template_direction"], batch["target_points"], texts=batch["task_text"], steps=20,
+                       generator=torch.Generator().manual_seed(0))["contact"]
+    truth = batch["target_contact"]
+    err = (out[:, None] - truth[None]).square().mean(-1).sqrt()  # (sampled with template i, truth j)
+    assert err[0, 0] < 0.5 * err[0, 1] and err[1, 1] < 0.5 * err[1, 0], err

@@ -89,7 +89,7 @@ def run(args) -> int:
     """Handler of ``cmt train``; returns the exit code (0, or 130 when interrupted)."""
     import dataclasses
 
-    from ..diffusion.checkpoint import read_checkpoint_config
+    from ..diffusion.checkpoint import read_checkpoint_config, upgrade_model_dict
     from ..diffusion.config import ModelConfig
     from ..diffusion.training import TrainConfig, cleanup_distributed, load_run_config, train
     from ..errors import CmtError
@@ -101,7 +101,8 @@ def run(args) -> int:
             raise CmtError(f"--config {args.config}: {exc}") from exc
     elif args.resume:
         meta = read_checkpoint_config(args.out)  # raises CheckpointError with what to do
-        model_cfg, train_cfg = ModelConfig.from_dict(meta["model"]), TrainConfig.from_dict(meta.get("train") or {})
+        model_cfg = ModelConfig.from_dict(upgrade_model_dict(meta["model"]))
+        train_cfg = TrainConfig.from_dict(meta.get("train") or {})
     else:
         model_cfg, train_cfg = ModelConfig(), TrainConfig()
     overrides = {field: getattr(args, arg) for arg, field in _OVERRIDES.items() if getattr(args, arg) is not None}

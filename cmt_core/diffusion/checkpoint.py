@@ -195,6 +195,14 @@ class Checkpoint:
         return state
 
 
+def upgrade_model_dict(model: dict) -> dict:
+    """A saved model config from before the correspondence prior and the prediction switch
+    was trained with neither: say so explicitly, so that the new defaults do not apply."""
+    if isinstance(model, dict) and "prior" not in model and "prediction" not in model:
+        model = {**model, "prior": {"enabled": False}, "prediction": "epsilon"}
+    return model
+
+
 def load_checkpoint(
     path: str | Path,
     *,
@@ -215,7 +223,7 @@ def load_checkpoint(
     directory = resolve_checkpoint(path)
     meta = read_checkpoint_config(directory)
     try:
-        config = ModelConfig.from_dict(meta["model"])
+        config = ModelConfig.from_dict(upgrade_model_dict(meta["model"]))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"checkpoint {str(directory)!r} has an invalid model config ({exc}); {MAKE_ONE}") from exc
     if expected_config is not None and config != expected_config:

@@ -45,6 +45,7 @@ from .config import ModelConfig
 from .ddpm import DDPMScheduler
 from .embeddings import TimestepEmbedding
 from .pointnet2 import PointGeometry, PointNet2UNet, build_geometries, build_geometry
+from .prior import carry_maps, correspondence, prior_width
 from .samplers import SamplerName, make_sampler
 from .text import TextEncoderLike, build_text_encoder
 
@@ -111,8 +112,9 @@ class TransferStage(nn.Module):
         self.adapt_template = (
             CrossAttentionAdapter(d, ad.heads, ad.head_dim, ad.mlp_hidden) if ab.adapt_template == "attention" else None
         )
-        # target branch: input = xyz + earlier predicted maps + noisy map z_t
-        target_in = 3 + spec.target_channels + c
+        # target branch: input = xyz + earlier predicted maps [+ correspondence prior] + z_t
+        self.prior_channels = prior_width(spec.template_maps) if config.prior.enabled else 0
+        target_in = 3 + spec.target_channels + self.prior_channels + c
         self.target_net = PointNet2UNet(bb, target_in, target_in, cond_dim=config.cond_dim)
         self.target_head = nn.Linear(self.target_net.out_channels, c)
         if ab.adapt_target == "attention":
@@ -162,20 +164,35 @@ class TransferStage(nn.Module):
             cond = cond + text_cond
         return F.silu(cond)
 
-    def target_conditions(self, points: Tensor, maps: Mapping[str, Tensor]) -> Tensor:
-        """(B, N, 3 + C_earlier): scaled xyz and the earlier (predicted) maps.
+    def target_conditions(self, points: Tensor, maps: Mapping[str, Tensor], prior: Tensor | None = None) -> Tensor:
+        """(B, N, 3 + C_earlier [+ C_prior]): scaled xyz, the earlier (predicted) maps and,
+        with ``config.prior``, the stage's correspondence prior (see :meth:`prior`).
 
         Constant over the denoising steps of a stage, so sampling builds it once.
         """
         parts = [points / self.coord_scale] + [mapcodec.as_inputs(m, maps[m]) for m in self.spec.target_maps]
+        if self.prior_channels:
+            if prior is None or prior.shape[-1] != self.prior_channels:
+                raise ValueError(f"stage {self.spec.name!r} needs its {self.prior_channels}-channel correspondence prior")
+            parts.append(prior)
         return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
+
+    def prior(self, template: Mapping[str, Tensor], corr: tuple[Tensor, Tensor, Tensor] | None) -> Tensor | None:
+        """(B, N, C_prior): the stage's template maps carried by ``corr`` (from
+        :func:`~cmt_core.diffusion.prior.correspondence`) plus the distance channel."""
+        if not self.prior_channels or corr is None:
+            return None
+        idx, weights, nearest = corr
+        carried = carry_maps({m: template[m] for m in self.spec.template_maps}, idx, weights)
+        return torch.cat([carried[m] for m in self.spec.template_maps] + [nearest[..., None]], dim=-1)
 
     def target_inputs(self, conditions: Tensor, z_t: Tensor) -> Tensor:
         """(B, N, 3 + C_earlier + C): the conditions and the noisy map z_t."""
         return torch.cat([conditions, z_t], dim=-1)
 
     def denoise(self, geometry: PointGeometry, inputs: Tensor, h_e: Tensor, cond: Tensor) -> tuple[Tensor, Tensor]:
-        """eps_theta: (B, N, C) predicted noise, and h_a^t (B, S_L, d)."""
+        """The target branch: (B, N, C) predicted noise eps (``prediction = "epsilon"``) or
+        clean map x_0 (``"sample"``), and h_a^t (B, S_L, d)."""
         encoded = self.target_net.encode(geometry, inputs)
         h_a = encoded[-1]
         h = self.adapt_target(h_a, h_e) if self.adapt_target is not None else h_a
@@ -263,6 +280,22 @@ class CascadedTransferModel(nn.Module):
     def device(self) -> torch.device:
         return next(self.parameters()).device
 
+    def _correspondence(self, tp: Tensor, ap: Tensor) -> tuple[Tensor, Tensor, Tensor] | None:
+        """Nearest template points of every target point, shared by the stages (or None
+        without the prior). A template batch of 1 serves every target."""
+        if not self.config.prior.enabled:
+            return None
+        if tp.shape[0] == 1 and ap.shape[0] > 1:
+            tp = tp.expand(ap.shape[0], -1, -1)
+        return correspondence(tp, ap, self.config.prior.neighbours)
+
+    def _as_epsilon(self, output: Tensor, z: Tensor, t: int) -> Tensor:
+        """The target branch's output as the noise estimate the samplers take."""
+        if self.config.prediction == "epsilon":
+            return output
+        abar = self.noise.schedule.abar(int(t))
+        return (z - abar ** 0.5 * output) / max(1.0 - abar, 1e-12) ** 0.5
+
     def geometry(self, points: Tensor) -> PointGeometry:
         """Backbone geometry of (B, N, 3) points (FPS + grouping), reusable across calls."""
         return build_geometry(points, self.config.backbone)
@@ -290,6 +323,7 @@ class CascadedTransferModel(nn.Module):
             text_embedding = batch["text_embedding"]  # type: ignore[assignment]
         text = self._text(b, text_embedding, batch.get("task_text"))  # type: ignore[arg-type]
         geom_e, geom_a = build_geometries(self.config.backbone, tp, ap)
+        corr = self._correspondence(tp, ap)
         terms: dict[str, Tensor] = {}
         total = tp.new_zeros(())
         lam = self.config.diff_weight
@@ -300,10 +334,10 @@ class CascadedTransferModel(nn.Module):
             t = torch.randint(0, self.noise.num_train_timesteps, (b,), device=dev, generator=generator)
             eps = torch.randn(x0.shape, device=dev, generator=generator)
             z_t = self.noise.add_noise(x0, eps, t)
-            inputs = stage.target_inputs(stage.target_conditions(ap, target), z_t)
+            inputs = stage.target_inputs(stage.target_conditions(ap, target, stage.prior(template, corr)), z_t)
             cond = stage.condition(t, stage.text_condition(text))
-            eps_hat, h_a = stage.denoise(geom_a, inputs, encoded[-1], cond)
-            diff = F.mse_loss(eps_hat, eps)
+            out, h_a = stage.denoise(geom_a, inputs, encoded[-1], cond)
+            diff = F.mse_loss(out, x0 if self.config.prediction == "sample" else eps)
             recon_out = stage.reconstruct(geom_e, encoded, h_a)
             recon = tp.new_zeros(())
             start = 0
@@ -382,6 +416,9 @@ class CascadedTransferModel(nn.Module):
                 raise ValueError(f"template_{name} has shape {tuple(value.shape)}, points {tuple(tp.shape)}")
         text = self._text(b, text_embedding, texts)
         geom_e, geom_a = build_geometries(self.config.backbone, tp, ap)
+        corr = self._correspondence(tp, ap)
+        # the prior reads the template per target; a template batch of 1 serves all B
+        template_b = {m: v.expand(b, *v.shape[1:]) for m, v in template.items()} if tp.shape[0] != b else template
         predicted: dict[str, Tensor] = {}
         out: dict[str, Tensor] = {}
         order = ("contact", "part", "direction")
@@ -392,13 +429,13 @@ class CascadedTransferModel(nn.Module):
                 h_e = h_e.expand(b, -1, -1)
             scheduler = make_sampler(sampler, self.config.scheduler, steps, eta)
             z = torch.randn((b, ap.shape[1], spec.map_channels), device=dev, generator=generator)
-            conditions = stage.target_conditions(ap, predicted)  # fixed over the steps
+            conditions = stage.target_conditions(ap, predicted, stage.prior(template_b, corr))  # fixed over the steps
             text_cond = stage.text_condition(text)  # fixed over the steps
             for t in scheduler.timesteps:
                 t_batch = torch.full((b,), int(t), device=dev, dtype=torch.long)
                 cond = stage.condition(t_batch, text_cond)
-                eps, _ = stage.denoise(geom_a, stage.target_inputs(conditions, z), h_e, cond)
-                z = scheduler.step(eps, t, z, generator=generator).prev_sample
+                out_t, _ = stage.denoise(geom_a, stage.target_inputs(conditions, z), h_e, cond)
+                z = scheduler.step(self._as_epsilon(out_t, z, t), t, z, generator=generator).prev_sample
             start = 0
             for m in spec.output_maps:
                 width = mapcodec.MAP_CHANNELS[m]
