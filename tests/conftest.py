@@ -29,3 +29,12 @@ def ycb_mesh_path(name: str) -> Path:
     if not path.is_file():
         pytest.skip(f"reference object {name} is not present")
     return path
+
+
+@pytest.fixture
+def one_thread():
+    """One intra-op thread for a test of tiny tensors (no oversubscription of the cores)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "show",
     "data",
     "train",
+    "eval-model",
     "bench",
 )
 
@@ -40,9 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:
-            module = importlib.import_module(f"{__name__}.{name}")
+            module = importlib.import_module(f"{__name__}.{name.replace('-', '_')}")
         except ModuleNotFoundError as exc:
-            if exc.name == f"{__name__}.{name}":
+            if exc.name == f"{__name__}.{name.replace('-', '_')}":
                 continue  # command not part of this build
             raise
         module.register(sub)
