@@ -25,7 +25,7 @@ Usage::
 
 ``WORK_DIR`` is the folder of ``scripts/train_shipped_model.sh`` (default ``shipped_work``):
 the ablations are trained on exactly the shipped model's pairs (16 seen categories of the
-``default`` dataset + the mug items of all hands) with ``configs/ablation_<name>.toml`` (the
+``transfer`` dataset and of the Inspire / MANO items) with ``configs/ablation_<name>.toml`` (the
 shipped ``[train]`` table, one ``[model.ablation]`` switch).
 """
 
@@ -42,15 +42,14 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def seen_pairs(work: Path) -> list[str]:
-    """Pair folders of the shipped model's training set under ``work``."""
+    """Pair folders of the shipped model's training set under ``work``: the seen categories
+    of ``transfer`` (ShadowHand) and of ``hands`` (Inspire and MANO)."""
     from cmt_core.data.categories import CATEGORIES
 
-    dirs = [work / "default" / "pairs" / c for c, s in CATEGORIES.items() if s.split == "seen"]
+    dirs = [work / d / "pairs" / c for d in ("transfer", "hands") for c, s in CATEGORIES.items() if s.split == "seen"]
     dirs = [d for d in dirs if d.is_dir()]
-    if (work / "mug" / "pairs").is_dir():
-        dirs.append(work / "mug" / "pairs")
     if not dirs:
-        raise SystemExit(f"no pairs under {work}; build them with `bash scripts/train_shipped_model.sh {work}` (steps 1-2)")
+        raise SystemExit(f"no pairs under {work}; build them with `bash scripts/train_shipped_model.sh {work}` (step 1)")
     return [str(d) for d in dirs]
 
 

@@ -87,6 +87,11 @@ def test_missing_ablation_says_not_trained_with_command(micro_run):
     assert "not trained" not in nf
     for name in ("no_aa", "no_ae", "cascade_independent", "cascade_unified", "no_text"):
         assert (Path(__file__).parent.parent / "configs" / f"ablation_{name}.toml").is_file()
+    from cmt_core.bench import ABLATIONS
+
+    paper = next(a for a in ABLATIONS if a.name == "paper")
+    assert paper.needs_training and (Path(__file__).parent.parent / paper.config_file).is_file()
+    assert "| paper's design" in report
 
 
 def test_rerun_resumes_without_work(micro_run):

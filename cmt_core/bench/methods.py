@@ -43,8 +43,9 @@ class Ablation:
 
     name: str
     label: str
-    switches: dict  #: ``[model.ablation]`` table of its config (empty: no retraining)
+    switches: dict  #: the model switches of its config (empty: no retraining)
     use_filter: bool = True
+    config: str | None = None  #: its training config, when not configs/ablation_<name>.toml
 
     @property
     def needs_training(self) -> bool:
@@ -52,15 +53,18 @@ class Ablation:
 
     @property
     def config_file(self) -> str:
-        return f"configs/ablation_{self.name}.toml"
+        return self.config or f"configs/ablation_{self.name}.toml"
 
 
 #: Table 3 rows, in the paper's order. w/o A_a keeps a mean-pooled template vector (the
 #: target still sees the template, without point-wise attention); w/o A_e decodes the
 #: template from h_e alone; cascaded-I: three independent models; cascaded-II: one unified
 #: 20-channel model; w/o task text: the text is ignored; w/o robust filter: the main
-#: checkpoint with the filter off (no retraining).
+#: checkpoint with the filter off (no retraining). ``paper`` is the paper's own design (the
+#: template reaches the target only through A_a; epsilon prediction), trained by the same recipe.
 ABLATIONS: tuple[Ablation, ...] = (
+    Ablation("paper", "paper's design (no prior, eps)", {"prior": {"enabled": False}, "prediction": "epsilon"},
+             config="configs/paper.toml"),
     Ablation("no_aa", "w/o A_a", {"adapt_target": "pooled"}),
     Ablation("no_ae", "w/o A_e", {"adapt_template": "none"}),
     Ablation("cascade_independent", "w/o cascade-I (independent)", {"cascade": "independent"}),

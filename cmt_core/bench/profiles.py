@@ -125,6 +125,18 @@ PROFILES: dict[str, BenchProfile] = {
         transfer=TransferSettings(recovery_steps=200, recovery_restarts=2),
         eval_points=1024, budget_s=900.0,
     ),
+    # the largest run that fits two CPU cores in about an hour (two shards): 24 grasps per
+    # method and hand on seen categories (3 categories x 2 novel instances x 4 grasps)
+    "cpu": BenchProfile(
+        name="cpu", seen=_QUICK_SEEN + ("mug",), unseen=_QUICK_UNSEEN, tasks=1, targets=2, grasps=4,
+        hands=("shadowhand", "inspire", "mano"), cross_hands=("inspire", "mano"), cross_objects=1, real_objects=0,
+        lift_trials=3, protocols=("lift",),
+        data=_data("cpu", _QUICK_SEEN + ("mug",) + _QUICK_UNSEEN, 2, 1, 3, 1024,
+                   SynthesisConfig(steps=200, restarts=32, max_rounds=3, trials=3), 100, 6),
+        analytical=SynthesisConfig(steps=150, restarts=8, max_rounds=1, trials=3),
+        transfer=TransferSettings(recovery_steps=200, recovery_restarts=2),
+        eval_points=1024, budget_s=2 * 3600.0,
+    ),
     # a workstation afternoon (~4 h on 8 cores, sharded): 10 categories, all three hands
     "default": BenchProfile(
         name="default", seen=_DEFAULT_SEEN, unseen=_DEFAULT_UNSEEN, tasks=2, targets=3, grasps=5,

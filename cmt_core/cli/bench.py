@@ -31,7 +31,8 @@ The ground-truth data is built into --data (default OUT/data, resumable) or read
 existing `cmt data build` folder. Ablation checkpoints: --ablations DIR with one sub-folder
 per ablation (no_aa, no_ae, cascade_independent, cascade_unified, no_text); the rows of
 missing ones say "not trained" with the `cmt train` command that makes them.
-Profiles: quick (~15 min on 2 cores, the README's figures), default (a workstation),
+Profiles: quick (~15 min on 2 cores), cpu (~1 h on 2 cores, 24 grasps per method and hand
+on seen categories: the README's figures), default (a workstation),
 full (GPU machines and clusters; shard it). Run with OMP_NUM_THREADS=1 on shared CPUs."""
 
 
@@ -39,7 +40,7 @@ def register(sub) -> None:
     p = add_parser(sub, "bench", "benchmark tables (paper Tables 1-3, per hand, cross-embodiment, real objects)", EXAMPLE,
                    description=DESCRIPTION)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (records, data, report)")
-    p.add_argument("--profile", default="quick", choices=["quick", "default", "full"], help="benchmark size (default quick)")
+    p.add_argument("--profile", default="quick", choices=["quick", "cpu", "default", "full"], help="benchmark size (default quick)")
     p.add_argument("--hands", nargs="+", metavar="HAND", help="hands of the per-embodiment tables (default: the profile's)")
     p.add_argument("--shard", metavar="K/N", help="run only the K-th of N blocks of cells (K from 0)")
     p.add_argument("--data", metavar="DIR", help="ground-truth dataset folder (default OUT/data; built when absent)")

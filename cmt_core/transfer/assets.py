@@ -4,6 +4,7 @@ Regenerate them (analytical synthesis on mug instance 0, accepted by the geometr
 
     python -m cmt_core.transfer.assets --build                 # `cmt synthesize` per hand, then copy
     python -m cmt_core.transfer.assets --from-dataset DIR      # copy from a `cmt data build` folder
+    python -m cmt_core.transfer.assets --from-dataset shipped_work/hands --hands mano --task wrap_body
 
 Each grasp file names its object as ``template_mug.ply``, which ships beside it (the
 generated mug instance 0, labelled: ``template_mug.json``), so a shipped template runs on its
@@ -23,14 +24,14 @@ CATEGORY = "mug"
 TASK_SLUG = "hold_handle"
 
 
-def template_grasp_file(hand: str) -> Path | None:
-    """The shipped template grasp file of ``hand``, or None."""
-    path = TEMPLATES_DIR / f"{CATEGORY}_{TASK_SLUG}_{hand}.json"
+def template_grasp_file(hand: str, task: str = TASK_SLUG) -> Path | None:
+    """The shipped template grasp file of ``hand`` for the mug task ``task``, or None."""
+    path = TEMPLATES_DIR / f"{CATEGORY}_{task}_{hand}.json"
     return path if path.is_file() else None
 
 
-def copy_from_dataset(dataset: str | Path, hands=DEMO_HANDS) -> list[Path]:
-    """Copy ``grasps/mug/hold_handle/<hand>/mug_0000.json`` of a dataset into the assets."""
+def copy_from_dataset(dataset: str | Path, hands=DEMO_HANDS, task: str = TASK_SLUG) -> list[Path]:
+    """Copy ``grasps/mug/<task>/<hand>/mug_0000.json`` of a dataset into the assets."""
     from ..errors import CmtError
     from ..grasp_file import atomic_write_text
 
@@ -38,16 +39,18 @@ def copy_from_dataset(dataset: str | Path, hands=DEMO_HANDS) -> list[Path]:
     TEMPLATES_DIR.mkdir(parents=True, exist_ok=True)
     written = []
     for hand in hands:
-        src = dataset / "grasps" / CATEGORY / TASK_SLUG / hand / f"{CATEGORY}_0000.json"
+        src = dataset / "grasps" / CATEGORY / task / hand / f"{CATEGORY}_0000.json"
         if not src.is_file():
             raise CmtError(f"{src} does not exist; build it with `cmt data build --out {dataset} --hands {hand} "
-                           f"--profile default --categories {CATEGORY}`")
+                           f"--profile transfer --categories {CATEGORY}`")
         doc = json.loads(src.read_text(encoding="utf-8"))
         if not doc.get("grasps"):
             raise CmtError(f"{src} holds no accepted grasp; rebuild with another --seed")
         doc["object"] = {"mesh": "template_mug.ply", "scale": 1.0}
-        doc["source"] = f"cmt data build --profile default --categories {CATEGORY} (template instance 0)"
-        dst = TEMPLATES_DIR / f"{CATEGORY}_{TASK_SLUG}_{hand}.json"
+        profile = (json.loads((dataset / "dataset.json").read_text()).get("profile") or {}).get("name", "?") \
+            if (dataset / "dataset.json").is_file() else "?"
+        doc["source"] = f"cmt data build --profile {profile} --categories {CATEGORY} (template instance 0)"
+        dst = TEMPLATES_DIR / f"{CATEGORY}_{task}_{hand}.json"
         atomic_write_text(dst, json.dumps(doc, indent=1) + "\n")
         written.append(dst)
     return written
@@ -98,12 +101,13 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--from-dataset", metavar="DIR", help="copy the templates from a `cmt data build` folder")
     g.add_argument("--build", action="store_true", help="synthesise the templates on mug instance 0, then copy")
     p.add_argument("--hands", nargs="+", default=list(DEMO_HANDS))
+    p.add_argument("--task", default=TASK_SLUG, help=f"mug task of --from-dataset (default {TASK_SLUG})")
     p.add_argument("--work", default="cmt_templates_work", help="working folder for --build")
     args = p.parse_args(argv)
     if args.build:
         written = build_templates(args.work, args.hands)
     else:
-        written = copy_from_dataset(args.from_dataset, args.hands)
+        written = copy_from_dataset(args.from_dataset, args.hands, args.task)
     for path in written:
         print(f"wrote {path}")
     return 0
