@@ -130,3 +130,15 @@ def test_inconsistent_training_state_is_refused(saved):
     torch.save({"step": 3, "optimizer": opt.state_dict()}, path / "training_state.pt")
     with pytest.raises(CheckpointError, match="inconsistent"):
         load_checkpoint(path).training_state()
+
+
+def test_configs_saved_before_the_design_switches_load_as_the_paper_design():
+    from cmt_core.diffusion.checkpoint import upgrade_model_dict
+    from cmt_core.diffusion.config import ModelConfig
+
+    old = ModelConfig.paper_design().to_dict()
+    for key in ("prior", "prediction", "contact_weight"):
+        old.pop(key)
+    assert ModelConfig.from_dict(upgrade_model_dict(old)) == ModelConfig.paper_design()
+    new = ModelConfig().to_dict()
+    assert upgrade_model_dict(new) == new and ModelConfig.from_dict(upgrade_model_dict(new)) == ModelConfig()

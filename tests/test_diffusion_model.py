@@ -276,6 +276,28 @@ def test_x0_prediction_is_the_clean_map_target(batch):
     assert not torch.allclose(a["contact_diff"], b["contact_diff"])  # different regression target
 
 
+def test_contact_weighted_loss_counts_contact_points_more(batch):
+    from cmt_core.diffusion.model import weighted_mse
+
+    g = torch.Generator().manual_seed(0)
+    out, target = torch.randn(2, 10, 3, generator=g), torch.randn(2, 10, 3, generator=g)
+    assert torch.allclose(weighted_mse(out, target, torch.ones(2, 10)), torch.nn.functional.mse_loss(out, target))
+    w = torch.ones(2, 10)
+    w[:, 0] = 5.0
+    err = (out - target).square().mean(-1)
+    assert torch.allclose(weighted_mse(out, target, w), (err * w).sum() / w.sum())
+    # the model's diffusion terms change with the weight; the template terms do not
+    torch.manual_seed(0)
+    plain = CascadedTransferModel(dataclasses.replace(TINY, contact_weight=0.0), text_encoder=ENCODER)
+    heavy = CascadedTransferModel(dataclasses.replace(TINY, contact_weight=10.0), text_encoder=ENCODER)
+    heavy.load_state_dict(plain.state_dict())
+    gen = lambda: torch.Generator().manual_seed(5)  # noqa: E731
+    a, b = plain(batch, generator=gen()), heavy(batch, generator=gen())
+    assert torch.allclose(a["part_recon"], b["part_recon"]) and not torch.allclose(a["contact_diff"], b["contact_diff"])
+    with pytest.raises(ValueError, match="contact_weight"):
+        dataclasses.replace(TINY, contact_weight=-1.0)
+
+
 def test_the_prior_reaches_every_target_point(batch):
     """Changing the template's contact at one spot changes the prior channels of the target
     points that lie there, and so the model's output there, without any training."""

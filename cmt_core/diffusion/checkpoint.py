@@ -196,10 +196,15 @@ class Checkpoint:
 
 
 def upgrade_model_dict(model: dict) -> dict:
-    """A saved model config from before the correspondence prior and the prediction switch
-    was trained with neither: say so explicitly, so that the new defaults do not apply."""
-    if isinstance(model, dict) and "prior" not in model and "prediction" not in model:
+    """A saved model config from before a design switch was trained without it: say so
+    explicitly, so that the new defaults do not apply (no correspondence prior, epsilon
+    prediction, unweighted diffusion loss)."""
+    if not isinstance(model, dict):
+        return model
+    if "prior" not in model and "prediction" not in model:
         model = {**model, "prior": {"enabled": False}, "prediction": "epsilon"}
+    if "contact_weight" not in model:
+        model = {**model, "contact_weight": 0.0}
     return model
 
 

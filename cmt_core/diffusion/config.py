@@ -174,6 +174,11 @@ class ModelConfig:
     #: What the target branch predicts: ``"epsilon"`` the noise (the paper, Eq. 3) or
     #: ``"sample"`` the clean map x_0, which suits these near-binary maps better.
     prediction: Prediction = "sample"
+    #: alpha of the contact-weighted diffusion loss: each target point's squared error counts
+    #: 1 + alpha * c (its true contact), in every stage. Contact is sparse (a few % of the
+    #: points), and the unweighted mean square error pulls every uncertain point to "no
+    #: contact", which sampling compounds; 0 is the paper's plain mean.
+    contact_weight: float = 3.0
     #: Points per cloud the model is trained with (the dataset subsamples to this).
     num_points: int = 1024
     #: Sinusoidal timestep features (paper: 128).
@@ -191,6 +196,8 @@ class ModelConfig:
             )
         if self.time_embed_dim % 2:
             raise ValueError("time_embed_dim must be even (sin and cos halves)")
+        if self.contact_weight < 0:
+            raise ValueError(f"contact_weight must be >= 0, got {self.contact_weight}")
 
     # ----------------------------------------------------------------- presets
     @classmethod
@@ -239,13 +246,14 @@ class ModelConfig:
             cond_dim=512,
             prior=PriorConfig(enabled=False),
             prediction="epsilon",
+            contact_weight=0.0,
         )
 
     @classmethod
     def paper_design(cls) -> "ModelConfig":
         """The paper's design (no correspondence prior, epsilon prediction) at the CPU sizes
         of :meth:`cpu`: what ``configs/paper.toml`` trains, the ablation row of the new one."""
-        return cls(prior=PriorConfig(enabled=False), prediction="epsilon")
+        return cls(prior=PriorConfig(enabled=False), prediction="epsilon", contact_weight=0.0)
 
     # ------------------------------------------------------------------- files
     def to_dict(self) -> dict[str, Any]:

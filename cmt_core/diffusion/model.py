@@ -201,6 +201,13 @@ class TransferStage(nn.Module):
         return self.target_head(out), h_a
 
 
+def weighted_mse(output: Tensor, target: Tensor, weights: Tensor) -> Tensor:
+    """Squared error of (B, N, C) ``output`` against ``target``, averaged over channels, then
+    over points with ``weights`` (B, N): all-ones weights give ``F.mse_loss``."""
+    err = (output - target).square().mean(-1)
+    return (err * weights).sum() / weights.sum()
+
+
 def recon_loss(name: str, output: Tensor, target: Tensor) -> Tensor:
     """Template reconstruction loss of one map (paper Eq. 2 and Sec. 3.2).
 
@@ -324,6 +331,7 @@ class CascadedTransferModel(nn.Module):
         text = self._text(b, text_embedding, batch.get("task_text"))  # type: ignore[arg-type]
         geom_e, geom_a = build_geometries(self.config.backbone, tp, ap)
         corr = self._correspondence(tp, ap)
+        weights = 1.0 + self.config.contact_weight * target["contact"].to(tp.dtype)  # (B, N)
         terms: dict[str, Tensor] = {}
         total = tp.new_zeros(())
         lam = self.config.diff_weight
@@ -337,7 +345,7 @@ class CascadedTransferModel(nn.Module):
             inputs = stage.target_inputs(stage.target_conditions(ap, target, stage.prior(template, corr)), z_t)
             cond = stage.condition(t, stage.text_condition(text))
             out, h_a = stage.denoise(geom_a, inputs, encoded[-1], cond)
-            diff = F.mse_loss(out, x0 if self.config.prediction == "sample" else eps)
+            diff = weighted_mse(out, x0 if self.config.prediction == "sample" else eps, weights)
             recon_out = stage.reconstruct(geom_e, encoded, h_a)
             recon = tp.new_zeros(())
             start = 0
