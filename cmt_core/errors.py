@@ -55,6 +55,10 @@ class MeshError(CmtError):
     """An object mesh or point cloud cannot be used (empty, NaN, wrong units...)."""
 
 
+class OutputError(CmtError):
+    """An output file or folder cannot be written (checked before any work is done)."""
+
+
 class GraspFileError(CmtError):
     """A grasp file is malformed or does not match its hand."""
 

@@ -43,18 +43,29 @@ def test_maps_then_recover_with_another_hand(tmp_path, capsys):
     cloud = ObjectCloud.from_mesh(mesh, 1024)
     pose = constructive_grasp(shadow, cloud.sdf("grid", resolution=48), cloud.points, torch.tensor([[1.0, 0, 0]]))
     save_grasp_file(GraspSet.from_poses(shadow, pose, object_mesh="can.obj", task="hold the can"), tmp_path / "g.json")
-    assert main(["maps", "--grasps", str(tmp_path / "g.json"), "--out", str(tmp_path / "m.npz"), "--points", "1024"]) == 0
+    assert main(["maps", "--grasps", str(tmp_path / "g.json"), "--out", str(tmp_path / "m.npz"), "--points", "1024",
+                 "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["hand"] == "shadowhand" and info["grasps"] == 1 and info["points"] == 1024
+    assert info["points_in_contact_mean"] > 0 and 0 < info["contact_mass_mean"] < 1
     out = tmp_path / "inspire.json"
     code = main([
         "recover", "--maps", str(tmp_path / "m.npz"), "--object", str(tmp_path / "can.obj"), "--hand", "inspire",
-        "--steps", "60", "--restarts", "2", "--out", str(out),
+        "--steps", "60", "--restarts", "2", "--out", str(out), "--json", "--no-progress",
     ])
     assert code == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert "%|" not in captured.err  # no progress bar
+    assert summary["hand"] == "inspire" and summary["grasps"] == 1 and summary["out"] == str(out)
+    assert summary["contact_mass"] == pytest.approx(info["contact_mass_mean"], abs=1e-4)
     gs = load_grasp_file(out)
     assert gs.hand == "inspire" and len(gs.grasps) == 1
     assert gs.object_path().resolve() == (tmp_path / "can.obj").resolve()
     metrics = gs.grasps[0].metrics
-    assert {"penetration_mm", "coverage", "contact_error", "energy"} <= set(metrics)
+    assert {"penetration_mm", "coverage", "contact_error", "energy", "contact_parts", "contact_mass", "ok"} <= set(metrics)
+    assert metrics["ok"] == (metrics["penetration_mm"] <= 5.0 and metrics["contact_parts"] >= 2)
+    assert summary["ok"] == int(metrics["ok"])
     gs.poses(load_registered_hand("inspire"))  # joints by name, within limits
 
 
@@ -87,3 +98,71 @@ def test_shadowhand_mug_grasps_recovered_by_another_hand_touch_without_penetrati
         assert len(touched) > 0
         gap = torch.cdist(points[wanted[i]], touched).min(-1).values
         assert float((gap < 0.01).float().mean()) > 0.5
+
+
+# ----------------------------------------------------------------------------- unwritable outputs
+#: every writing command, with its output under BAD (a path whose parent is a regular file)
+WRITING_COMMANDS = {
+    "transfer": ["transfer", "--template", "t.json", "--object", "o.obj", "--task", "hold it", "--out", "BAD/g.json"],
+    "demo": ["demo", "--out", "BAD/demo"],
+    "maps": ["maps", "--grasps", "g.json", "--out", "BAD/m.npz"],
+    "recover": ["recover", "--maps", "m.npz", "--object", "o.obj", "--hand", "mano", "--out", "BAD/r.json"],
+    "show": ["show", "g.json", "--out", "BAD/pictures"],
+    "evaluate": ["evaluate", "--grasps", "g.json", "--out", "BAD/e.json"],
+    "synthesize": ["synthesize", "--hand", "mano", "--object", "o.obj", "--out", "BAD/s.json"],
+    "data": ["data", "build", "--out", "BAD/data"],
+    "train": ["train", "--data", "pairs", "--out", "BAD/run"],
+    "bench": ["bench", "--out", "BAD/bench"],
+}
+
+
+@pytest.mark.parametrize("command", list(WRITING_COMMANDS))
+def test_unwritable_output_fails_first_in_one_line(command, tmp_path, capsys):
+    import time
+
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("a regular file, not a folder\n")
+    argv = [a.replace("BAD", str(blocker)) for a in WRITING_COMMANDS[command]]
+    t0 = time.perf_counter()
+    code = main(argv)
+    seconds = time.perf_counter() - t0
+    err = capsys.readouterr().err
+    assert code == 1
+    assert seconds < 1.0  # before any input is read or model loaded
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert str(blocker) in err and "not a folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]  # nothing written
+
+
+def test_train_entry_point_checks_its_output_too(tmp_path, capsys):
+    from cmt_core.cli.train import main as train_main
+
+    blocker = tmp_path / "f"
+    blocker.write_text("")
+    assert train_main(["--data", "pairs", "--out", str(blocker)]) == 1
+    err = capsys.readouterr().err
+    assert str(blocker) in err and "not a folder" in err
+
+
+def test_transfer_refuses_a_folder_where_its_maps_file_goes(tmp_path, capsys):
+    (tmp_path / "g.maps.npz").mkdir()
+    argv = [a.replace("BAD", str(tmp_path)) for a in WRITING_COMMANDS["transfer"]]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "g.maps.npz" in err and "is a folder" in err
+
+
+def test_output_check_creates_nothing_and_accepts_new_folders(tmp_path):
+    from cmt_core.errors import OutputError
+    from cmt_core.output_paths import check_output_dir, check_output_file, check_outputs
+
+    check_outputs(files=[tmp_path / "new" / "deeper" / "g.json", None], dirs=[tmp_path / "pictures"])
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "g.json").write_text("{}")
+    check_output_file(tmp_path / "g.json")  # an existing file may be replaced
+    assert (tmp_path / "g.json").read_text() == "{}"
+    with pytest.raises(OutputError, match="not a folder"):
+        check_output_dir(tmp_path / "g.json")
+    with pytest.raises(OutputError, match="is a folder"):
+        check_output_file(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.json"]

@@ -13,8 +13,10 @@ from cmt_core.metrics import (
     contact_coverage,
     contact_error,
     evaluate_grasps,
+    grasp_ok,
     hand_in_object_depth,
     object_in_hand_depth,
+    parts_in_contact,
 )
 from cmt_core.objects import ObjectCloud
 from cmt_core.parts import NUM_PARTS
@@ -127,4 +129,47 @@ def test_evaluate_grasps_gathers_everything(box):
     assert float(m.max_penetration_mm[0]) >= float(m.penetration_mm[0])
     assert float(m.contact_error[0]) == 0 and float(m.contact_error[1]) > 0.01
     rows = m.to_dicts()
-    assert len(rows) == 2 and set(rows[0]) == {"penetration_mm", "hand_in_object_mm", "coverage", "contact_error"}
+    assert len(rows) == 2
+    assert set(rows[0]) == {"penetration_mm", "hand_in_object_mm", "coverage", "contact_error", "contact_parts"}
+    assert [r["contact_parts"] for r in rows] == [1, 0]
+
+
+def two_fingers(parts: list[int], second_z: float = 0.0):
+    """Two 1 cm spheres 6 cm apart over the box's top face (z = 0.02), labelled ``parts``."""
+    return SphereHand([(-0.03, 0.0, 0.0), (0.03, 0.0, second_z)], 0.01, parts, points_per_part=300)
+
+
+@pytest.mark.parametrize(("parts", "second_z", "height", "expected"), [
+    ([3, 15], 0.0, 0.031, 2),    # both 1 mm above the surface
+    ([3, 15], 0.0, 0.0315, 2),   # 1.5 mm: still within 2 mm
+    ([3, 15], 0.0, 0.033, 0),    # 3 mm above: hovering
+    ([3, 15], 0.02, 0.031, 1),   # the second finger 2 cm higher
+    ([3, 15], 0.0, 0.025, 2),    # penetrating counts as touching
+])
+def test_parts_in_contact(box, parts, second_z, height, expected):
+    hand = two_fingers(parts, second_z)
+    state = hand.forward(hand.make_pose(translation=torch.tensor([[0.0, 0.0, height]])))
+    assert parts_in_contact(state.surface_points, hand.surface_parts, box.sdf()).tolist() == [expected]
+
+
+def test_grasp_ok_needs_contact_as_well_as_low_penetration():
+    assert grasp_ok(1.0, 2)
+    assert not grasp_ok(1.0, 1)  # one part touching: no grasp
+    assert not grasp_ok(0.0, 0)  # hovering beside the object penetrates nothing
+    assert not grasp_ok(5.5, 5)  # too deep
+    assert not grasp_ok(float("nan"), 5)
+    assert not grasp_ok(1.0, None)
+    # where a simulator ran, its verdict is the contact test
+    assert grasp_ok(1.0, 0, sim_success=True)
+    assert not grasp_ok(1.0, 5, sim_success=False)
+    assert not grasp_ok(6.0, 5, sim_success=True)
+    assert grasp_ok(4.0, 3, max_penetration_mm=5.0, min_contact_parts=3)
+    assert not grasp_ok(4.0, 2, min_contact_parts=3)
+
+
+def test_hovering_grasp_is_not_ok_touching_one_is(box):
+    hand = two_fingers([3, 15])
+    state = hand.forward(hand.make_pose(translation=torch.tensor([[0.0, 0.0, 0.031], [0.0, 0.0, 0.045]])))
+    rows = evaluate_grasps(hand, state, box.points, box.sdf()).to_dicts()
+    assert all(r["penetration_mm"] <= 5.0 for r in rows)
+    assert [grasp_ok(r["penetration_mm"], r["contact_parts"]) for r in rows] == [True, False]

@@ -17,6 +17,12 @@ YCB = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "obj
 BOX_SIZE = (0.10, 0.06, 0.04)
 
 
+def _category_names() -> list[str]:
+    from cmt_core.data.categories import category_names
+
+    return category_names()
+
+
 def box_sdf(points: np.ndarray, size=BOX_SIZE) -> np.ndarray:
     """Exact signed distance to an origin-centred box (positive outside)."""
     q = np.abs(points) - np.asarray(size) / 2
@@ -66,7 +72,7 @@ def test_inverted_mesh_gets_outward_normals():
 
 def test_millimetre_mesh_raises_and_suggests_scale():
     mesh = trimesh.creation.box((100.0, 60.0, 40.0))  # millimetres
-    with pytest.raises(MeshError, match=r"scale=0\.001"):
+    with pytest.raises(MeshError, match=r"--scale 0\.001"):
         ObjectCloud.from_mesh(mesh, 64)
     cloud = ObjectCloud.from_mesh(mesh, 64, scale=0.001)
     assert cloud.extent == pytest.approx(0.1, abs=2e-3) and cloud.scale == 0.001
@@ -164,12 +170,130 @@ def test_mesh_file_formats(tmp_path, suffix):
 def test_bad_files_raise(tmp_path):
     with pytest.raises(MeshError, match="does not exist"):
         ObjectCloud.from_file(tmp_path / "missing.obj")
-    (tmp_path / "x.xyz").write_text("0 0 0\n")
+    (tmp_path / "x.abc").write_text("0 0 0\n")
     with pytest.raises(MeshError, match="unsupported"):
-        ObjectCloud.from_file(tmp_path / "x.xyz")
+        ObjectCloud.from_file(tmp_path / "x.abc")
     np.save(tmp_path / "bad.npy", np.zeros((10, 4)))
     with pytest.raises(MeshError, match=r"\(M, 3\)"):
         ObjectCloud.from_file(tmp_path / "bad.npy")
+
+
+# ----------------------------------------------------------------------------- refused objects
+def test_garbage_file_and_empty_file_get_different_messages(tmp_path):
+    (tmp_path / "empty.obj").write_text("")
+    (tmp_path / "notes.obj").write_text("shopping list: milk, eggs\nthis is not a mesh\n")
+    with pytest.raises(MeshError) as empty:
+        ObjectCloud.from_file(tmp_path / "empty.obj")
+    with pytest.raises(MeshError) as garbage:
+        ObjectCloud.from_file(tmp_path / "notes.obj")
+    assert "no geometry" in str(empty.value) and "empty" in str(empty.value)
+    assert "could not be read as OBJ" in str(garbage.value) and "no geometry" not in str(garbage.value)
+
+
+def test_binary_garbage_stl_is_unreadable_not_empty(tmp_path):
+    (tmp_path / "noise.stl").write_bytes(np.random.default_rng(0).bytes(3000))
+    with pytest.raises(MeshError, match="could not be read as STL"):
+        ObjectCloud.from_file(tmp_path / "noise.stl")
+
+
+def test_single_triangle_is_refused(tmp_path):
+    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nf 1 2 3\n")
+    with pytest.raises(MeshError, match="single triangle"):
+        ObjectCloud.from_file(tmp_path / "tri.obj")
+
+
+def test_too_few_faces_after_cleaning_are_refused():
+    v = [[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0.05, 0.05, 0.02]]
+    faces = [[0, 1, 2], [1, 3, 2], [0, 1, 2], [2, 1, 0]]  # a duplicate and a reversed duplicate
+    with pytest.raises(MeshError, match=r"only 2 faces after removing degenerate and duplicate"):
+        ObjectCloud.from_mesh(trimesh.Trimesh(v, faces, process=False), 64)
+
+
+def test_flat_mesh_without_volume_is_refused():
+    sheet = trimesh.creation.box((0.08, 0.06, 0.0))
+    with pytest.raises(MeshError, match="flat"):
+        ObjectCloud.from_mesh(sheet, 64)
+
+
+def test_tiny_surface_area_is_refused():
+    needle = trimesh.creation.box((0.012, 0.0012, 0.0012))  # 1.2 cm long, 0.6 cm² of surface
+    with pytest.raises(MeshError, match=r"surface of only .* cm²"):
+        ObjectCloud.from_mesh(needle, 64)
+
+
+@pytest.mark.parametrize(("size", "pattern"), [(0.005, r"at least 1 cm.*--scale"), (100.0, r"--scale 0\.001"),
+                                               (2.5, r"--scale 0\.01")])
+def test_bounding_box_outside_hand_sizes_suggests_scale(size, pattern):
+    with pytest.raises(MeshError, match=pattern):
+        ObjectCloud.from_mesh(trimesh.creation.box((size, 0.6 * size, 0.4 * size)), 64)
+
+
+def test_flat_point_cloud_is_refused():
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(-0.05, 0.05, (500, 2)), np.zeros(500)]
+    with pytest.raises(MeshError, match="flat"):
+        ObjectCloud.from_points(pts, n_points=64)
+
+
+# ----------------------------------------------------------------------------- .xyz point clouds
+def _sphere_points(n: int = 2000, r: float = 0.05) -> np.ndarray:
+    pts = np.random.default_rng(0).normal(size=(n, 3))
+    return r * pts / np.linalg.norm(pts, axis=1, keepdims=True)
+
+
+def test_xyz_round_trip_estimates_outward_normals(tmp_path):
+    pts = _sphere_points()
+    np.savetxt(tmp_path / "sphere.xyz", pts, fmt="%.7f", header="x y z")
+    cloud = ObjectCloud.from_file(tmp_path / "sphere.xyz", 512)
+    assert cloud.mesh is None and cloud.cloud_points.shape == (2000, 3)
+    d, _ = cKDTree(pts).query(cloud.points.numpy())
+    assert d.max() < 1e-6  # the file's own points, not resampled
+    assert ((cloud.normals * cloud.points / 0.05).sum(1) > 0.95).all()
+
+
+def test_xyz_with_normals_and_commas_uses_the_file_normals(tmp_path):
+    pts = _sphere_points(800)
+    nrm = pts / 0.05
+    lines = [",".join(f"{x:.7f}" for x in row) for row in np.hstack([pts, nrm])]
+    (tmp_path / "sphere.xyz").write_text("\n".join(lines) + "\n")
+    cloud = ObjectCloud.from_file(tmp_path / "sphere.xyz", 256)
+    radial = cloud.points / cloud.points.norm(dim=1, keepdim=True)
+    assert ((cloud.normals * radial).sum(1) > 0.9999).all()
+
+
+def test_xyz_colour_columns_are_not_taken_for_normals(tmp_path):
+    pts = _sphere_points(1500)
+    rgb = np.tile([200.0, 30.0, 30.0], (len(pts), 1))
+    np.savetxt(tmp_path / "red.xyz", np.hstack([pts, rgb]), fmt="%.7f")
+    cloud = ObjectCloud.from_file(tmp_path / "red.xyz", 256)
+    assert torch.allclose(cloud.normals.norm(dim=1), torch.ones(256), atol=1e-5)
+    assert ((cloud.normals * cloud.points / 0.05).sum(1) > 0.95).all()
+
+
+def test_bad_xyz_files_are_refused_with_the_format(tmp_path):
+    (tmp_path / "words.xyz").write_text("0.1 0.2 zero\n")
+    with pytest.raises(MeshError, match=r"could not be read as XYZ: line 1"):
+        ObjectCloud.from_file(tmp_path / "words.xyz")
+    (tmp_path / "empty.xyz").write_text("# nothing\n")
+    with pytest.raises(MeshError, match="no geometry"):
+        ObjectCloud.from_file(tmp_path / "empty.xyz")
+
+
+_YCB_FILES = sorted(YCB.glob("*/nontextured.stl")) if YCB.is_dir() else []
+
+
+@pytest.mark.parametrize("path", [pytest.param(f, id=f.parent.name) for f in _YCB_FILES]
+                         or [pytest.param(None, marks=pytest.mark.skip(reason="../shared/reference is not present"))])
+@pytest.mark.filterwarnings("ignore::cmt_core.objects.MeshWarning")
+def test_real_ycb_meshes_pass_the_checks(path):
+    assert ObjectCloud.from_file(path, 64).extent > 0.05
+
+
+@pytest.mark.parametrize("category", _category_names())
+def test_generated_categories_pass_the_checks(category):
+    from cmt_core.data.categories import generate
+
+    assert ObjectCloud.from_mesh(generate(category, 0).mesh, 64).extent > 0.05
 
 
 # ----------------------------------------------------------------------------- signed distance

@@ -207,6 +207,33 @@ def test_cli_transfer_json(tiny_checkpoint, mugs, tmp_path, capsys):
     gs = load_grasp_file(out)
     assert all("sim_success" in g.metrics for g in gs.grasps)
     assert (tmp_path / "cli" / "mug_inspire.maps.npz").is_file()
+    # ok: the simulator's verdict and penetration <= 5 mm; the map's contact mass beside the error
+    for g in gs.grasps:
+        m = g.metrics
+        assert m["ok"] == (m["sim_success"] and m["penetration_mm"] <= 5.0)
+        assert 0.0 <= m["contact_mass"] <= 1.0 and m["contact_parts"] >= 0
+    assert summary["ok"] == sum(g.metrics["ok"] for g in gs.grasps)
+    maps = load_maps(tmp_path / "cli" / "mug_inspire.maps.npz")
+    assert summary["contact_mass"] == pytest.approx(float(maps["contact"].mean()), abs=1e-5)
+
+
+def _summary(simulated: bool) -> dict:
+    s = {"hand": "inspire", "template_hand": "shadowhand", "grasps": 8, "ok": 3, "contact_error": 0.03,
+         "contact_mass": 0.0, "penetration_mm": 1.5, "coverage": 0.1, "seconds_per_grasp": 2.0}
+    if simulated:
+        s.update(simulator="geometry", simulation={"success": 0.25})
+    return s
+
+
+def test_summary_row_leads_with_sr_when_simulated_and_shows_map_mass():
+    from cmt_core.transfer import summary_row
+
+    row = summary_row(_summary(True))
+    assert list(row)[0] == "SR" and row["SR"] == "0.25" and row["simulator"] == "geometry"
+    keys = list(row)
+    assert keys.index("map mass") == keys.index("contact err") + 1 and row["map mass"] == "0.000"
+    plain = summary_row(_summary(False))
+    assert list(plain)[0] == "hand" and plain["SR"] == "-"
 
 
 def test_cli_transfer_missing_checkpoint_says_how(mugs, tmp_path, capsys):

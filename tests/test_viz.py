@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -104,6 +105,21 @@ def test_map_figure(tmp_path):
     assert_picture(out)
 
 
+@pytest.mark.parametrize("words", [12, 40])
+def test_long_title_stays_inside_the_picture(tmp_path, words):
+    import matplotlib.image
+
+    m = sphere_maps()
+    title = " · ".join(f"long_object_name_{i}.json" for i in range(words))
+    out = save_map_figure(tmp_path / "t.png", m["points"], m["contact"], title=title)
+    img = matplotlib.image.imread(out)[..., :3]
+    band = img[: int(0.25 * 110)]  # the title lines, above the panel titles
+    dark = band.min(-1) < 0.5
+    assert dark.any()  # a title is drawn
+    cols = np.flatnonzero(dark.any(0))
+    assert cols.min() >= 5 and cols.max() <= img.shape[1] - 6  # not cut at either edge
+
+
 def test_map_figure_contact_only_accepts_tensors(tmp_path):
     m = sphere_maps()
     out = save_map_figure(tmp_path / "c.png", torch.as_tensor(m["points"]), torch.as_tensor(m["contact"]))
@@ -196,6 +212,15 @@ def test_show_grasp_file(tmp_path, capsys, scene):
     assert_picture(tmp_path / "ball_grasp0.png")
     text = (tmp_path / "ball.html").read_text()
     assert "grasp 0" in text and "grasp 1" not in text and "https://" not in text
+
+
+def test_show_json_lists_the_written_files(tmp_path, capsys, scene):
+    import json
+
+    assert main(["show", str(scene["root"] / "ball_maps.npz"), "--out", str(tmp_path), "--grasps", "1", "--json"]) == 0
+    paths = json.loads(capsys.readouterr().out)
+    assert paths == [str(tmp_path / "ball_maps_map0.png"), str(tmp_path / "ball_maps_maps.html")]
+    assert all(Path(p).is_file() for p in paths)
 
 
 def test_show_maps_file_no_html(tmp_path, capsys, scene):

@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from ..errors import CmtError
+from ._common import check_declared_outputs
 
 #: sub-command modules, in the order ``cmt --help`` lists them
 COMMAND_MODULES: tuple[str, ...] = (
@@ -63,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        check_declared_outputs(args)
         return int(args.func(args) or 0)
     except CmtError as exc:
         print(f"cmt {args.command}: error: {exc}", file=sys.stderr)

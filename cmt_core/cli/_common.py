@@ -18,6 +18,23 @@ def add_parser(sub, name: str, help: str, example: str, description: str | None 
     )
 
 
+def declare_outputs(parser: argparse.ArgumentParser, outputs) -> None:
+    """Name what a command writes: ``outputs(args) -> (files, dirs)``, lists of paths (``None``
+    skipped). :func:`check_declared_outputs` probes them before the command does any work."""
+    parser.set_defaults(outputs=outputs)
+
+
+def check_declared_outputs(args) -> None:
+    """Raise :class:`~cmt_core.errors.OutputError` when a declared output cannot be written."""
+    from ..output_paths import check_outputs
+
+    outputs = getattr(args, "outputs", None)
+    if outputs is None:
+        return
+    files, dirs = outputs(args)
+    check_outputs(files, dirs)
+
+
 def print_json(obj) -> None:
     json.dump(obj, sys.stdout, indent=2, sort_keys=False)
     sys.stdout.write("\n")

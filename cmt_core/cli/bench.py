@@ -8,7 +8,7 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
-from ._common import add_parser, print_json
+from ._common import add_parser, declare_outputs, print_json
 
 EXAMPLE = (
     "OMP_NUM_THREADS=1 cmt bench --out bench/quick --profile quick          # ~15 min on 2 CPU cores\n"
@@ -54,6 +54,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary (and every table's figures) as JSON")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_outputs(p, lambda a: ([], [a.out]))
 
 
 def options_from_args(args):

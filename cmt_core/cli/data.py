@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import add_parser, print_json
+from ._common import add_parser, declare_outputs, print_json
 
 
 def register(sub) -> None:
@@ -41,6 +41,15 @@ def register(sub) -> None:
                         "2 threads ran a tiny build 6x slower than 1; shard across processes instead)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    declare_outputs(p, _outputs)
+
+
+def _outputs(args):
+    if args.action == "build":
+        return [], [args.out]
+    if args.action == "merge":
+        return [], [args.dir or args.out]
+    return [], []
 
 
 def run(args) -> int:

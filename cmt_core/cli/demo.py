@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_parser, print_json
+from ._common import add_parser, declare_outputs, print_json
 
 
 def register(sub) -> None:
@@ -32,6 +32,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    declare_outputs(p, lambda a: ([], [a.out]))
 
 
 def run(args) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from ._common import add_parser, print_json, print_table
+from ._common import add_parser, declare_outputs, print_json, print_table
 
 
 def register(sub) -> None:
@@ -32,6 +32,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of a table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_outputs(p, lambda a: ([a.out], []))
 
 
 def load_object_mesh(grasp_set):
@@ -117,7 +118,7 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
         return 0
-    print_table([_summary_row(spec.name, args.protocol, summary)], ["simulator", "protocol", "grasps", "SR", "trial SR", "pen mm (mean/max)", "coverage", "errors"])
+    print_table([_summary_row(spec.name, args.protocol, summary)], ["SR", "trial SR", "simulator", "protocol", "grasps", "pen mm (mean/max)", "coverage", "errors"])
     errors = [(i, r.error) for i, r in enumerate(results) if r.error]
     for i, err in errors[:5]:
         print(f"grasp #{i}: error: {err}")
@@ -134,11 +135,11 @@ def _fmt(x, spec: str) -> str:
 
 def _summary_row(simulator: str, protocol: str, s: dict) -> dict:
     return {
+        "SR": _fmt(s["success"], ".3f"),
+        "trial SR": _fmt(s["mean_trial_rate"], ".3f"),
         "simulator": simulator,
         "protocol": protocol,
         "grasps": s["grasps"],
-        "SR": _fmt(s["success"], ".3f"),
-        "trial SR": _fmt(s["mean_trial_rate"], ".3f"),
         "pen mm (mean/max)": f"{_fmt(s['penetration_mm_mean'], '.2f')}/{_fmt(s['penetration_mm_max'], '.2f')}",
         "coverage": _fmt(s["coverage_mean"], ".3f"),
         "errors": s["errors"],

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import add_parser
+from ._common import add_parser, declare_outputs, print_json
 
 
 def register(sub) -> None:
@@ -17,7 +17,9 @@ def register(sub) -> None:
     p.add_argument("--points", type=int, default=2048, help="object points N (default 2048)")
     p.add_argument("--seed", type=int, default=0, help="seed of the object point sampling")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--json", action="store_true", help="print what was written as JSON")
     p.set_defaults(func=run)
+    declare_outputs(p, lambda a: ([a.out], []))
 
 
 def run(args) -> int:
@@ -26,6 +28,12 @@ def run(args) -> int:
     maps = compute_grasp_file_maps(args.grasps, n_points=args.points, seed=args.seed, device=args.device)
     save_maps(args.out, maps)
     c = maps["contact"]
+    in_contact = (c > 0.5).sum(1).float()
+    if args.json:
+        print_json({"out": str(args.out), "hand": maps["hand"], "grasps": int(c.shape[0]), "points": int(c.shape[1]),
+                    "points_in_contact_mean": round(float(in_contact.mean()), 2),
+                    "contact_mass_mean": round(float(c.float().mean()), 4)})
+        return 0
     print(f"wrote {args.out}: {c.shape[0]} grasps x {c.shape[1]} points, hand {maps['hand']}, "
-          f"mean points in contact (c > 0.5): {(c > 0.5).sum(1).float().mean():.1f}")
+          f"mean points in contact (c > 0.5): {in_contact.mean():.1f}")
     return 0

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import add_parser
+from ._common import add_parser, declare_outputs, print_json
 
 
 def register(sub) -> None:
@@ -23,7 +23,10 @@ def register(sub) -> None:
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_outputs(p, lambda a: ([a.out], []))
 
 
 def run(args) -> int:
@@ -37,7 +40,7 @@ def run(args) -> int:
     from ..grasp_file import GraspSet, save_grasp_file
     from ..maps import maps_from_hand
     from ..maps.io import load_maps
-    from ..metrics import evaluate_grasps
+    from ..metrics import evaluate_grasps, grasp_ok
     from ..objects.cloud import ObjectCloud
     from ..plugins import build_registry
     from ..recovery.config import RecoveryConfig
@@ -62,7 +65,7 @@ def run(args) -> int:
     contact = contact[idx]
     part = None if part is None else part[idx]
     direction = None if direction is None else direction[idx]
-    config = RecoveryConfig(steps=args.steps, restarts=args.restarts, seed=args.seed, progress=True)
+    config = RecoveryConfig(steps=args.steps, restarts=args.restarts, seed=args.seed, progress=not args.no_progress)
     sdf = cloud.sdf("grid")
     result = recover_from_maps(
         hand, sdf, torch.as_tensor(pts), torch.as_tensor(nrm), contact, part, direction,
@@ -76,13 +79,22 @@ def run(args) -> int:
         )
     err = metrics.contact_error
     rows_metrics = metrics.to_dicts()
+    mass = contact.mean(1)
     for i, m in enumerate(rows_metrics):
         m["energy"] = float(result.energy[i])
+        m["contact_mass"] = float(mass[i])
+        m["ok"] = grasp_ok(m["penetration_mm"], m.get("contact_parts"))
     out = Path(args.out)
     mesh_ref = os.path.relpath(Path(args.object).resolve(), out.resolve().parent)
     gs = GraspSet.from_poses(hand, result.poses, object_mesh=mesh_ref, object_scale=args.scale, metrics=rows_metrics)
     gs.extra["source_maps"] = str(args.maps)
     save_grasp_file(gs, out)
-    print(f"wrote {out}: {num} {hand.name} grasps; mean contact error {err.mean():.3f}, "
-          f"max penetration {float(metrics.max_penetration_mm.max()):.2f} mm")
+    ok = sum(bool(m["ok"]) for m in rows_metrics)
+    if args.json:
+        print_json({"out": str(out), "hand": hand.name, "grasps": num, "ok": ok,
+                    "contact_error": float(err.mean()), "contact_mass": float(mass.mean()),
+                    "penetration_mm_max": float(metrics.max_penetration_mm.max())})
+        return 0
+    print(f"wrote {out}: {num} {hand.name} grasps, {ok} ok; mean contact error {err.mean():.3f} "
+          f"(map mass {float(mass.mean()):.3f}), max penetration {float(metrics.max_penetration_mm.max()):.2f} mm")
     return 0

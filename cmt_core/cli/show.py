@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import add_parser
+from ._common import add_parser, declare_outputs, print_json
 
 SUFFIXES = {".json": "grasp file", ".npz": "maps file"}
 
@@ -34,7 +34,9 @@ def register(sub) -> None:
                    help="object mesh or point cloud: where maps without 'points' lie (give it twice for "
                         "FILE and FILE2), or a replacement for a grasp file's mesh")
     p.add_argument("--scale", type=float, default=1.0, help="scale applied to --object for maps (0.001 for millimetres)")
+    p.add_argument("--json", action="store_true", help="print the written paths as a JSON list")
     p.set_defaults(func=run)
+    declare_outputs(p, lambda a: ([], [a.out]))
 
 
 def _kind(path) -> str:
@@ -75,6 +77,9 @@ def run(args) -> int:
     else:
         written = render_maps_file(files[0], args.out, objects[0], html, scale=args.scale,
                                    max_maps=args.grasps or 4)
+    if args.json:
+        print_json([str(p) for p in written])
+        return 0
     for path in written:
         print(path)
     return 0

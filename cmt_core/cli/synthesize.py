@@ -12,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from ._common import add_parser, print_json
+from ._common import add_parser, declare_outputs, print_json
 
 
 def register(sub) -> None:
@@ -48,6 +48,7 @@ def register(sub) -> None:
                         "2 threads ran a tiny build 6x slower than 1; shard across processes instead)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_outputs(p, lambda a: ([a.out], []))
 
 
 def run(args) -> int:

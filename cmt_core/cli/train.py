@@ -16,6 +16,8 @@ import json
 import os
 import sys
 
+from ._common import check_declared_outputs, declare_outputs
+
 EXAMPLE = (
     "cmt train --data data/pairs --out runs/cmt --max-steps 2000\n"
     "  cmt train --data data/pairs --out runs/cmt --resume            # continue after an interruption\n"
@@ -68,6 +70,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--num-workers", type=int, metavar="W", help="DataLoader worker processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary at the end")
+    declare_outputs(p, lambda a: ([], [a.out]))
 
 
 _OVERRIDES = {
@@ -150,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:
+        check_declared_outputs(args)
         return run(args)
     except CmtError as exc:
         print(f"cmt train: error: {exc}", file=sys.stderr)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_parser, print_json, print_table
+from ._common import add_parser, declare_outputs, print_json, print_table
 
 
 def register(sub) -> None:
@@ -13,7 +13,9 @@ def register(sub) -> None:
         "transfer",
         "transfer template grasps (any hand) onto a new object for a task, as grasps of any hand",
         "cmt transfer --template mug_shadowhand.json --object new_mug.obj --task 'hold the mug by its handle' "
-        "--hand inspire --num 16 --simulate --out out/new_mug_inspire.json --pictures",
+        "--hand inspire --num 16 --simulate --out out/new_mug_inspire.json --pictures\n"
+        "  cmt transfer --template mug_shadowhand.json --object scan.obj --scale 0.001 --align none "
+        "--task 'hold the mug by its handle' --out out/scan.json",
         description=(
             "Maps of the template grasps on their object → the cascaded diffusion model samples the "
             "new object's contact, part and direction maps for the task → robust filter → grasp "
@@ -23,12 +25,15 @@ def register(sub) -> None:
     )
     p.add_argument("--template", required=True, metavar="FILE", help="template grasp file (any registered hand)")
     p.add_argument("--template-object", metavar="MESH", help="template object (default: the mesh the grasp file names)")
-    p.add_argument("--object", required=True, metavar="FILE", help="target object: mesh or point cloud (.ply/.npz/.xyz/...)")
+    p.add_argument("--object", required=True, metavar="FILE", help="target object: mesh (.obj/.stl/.ply/.off/.glb/.gltf) or point cloud (.ply/.npy/.npz/.xyz), metres")
     p.add_argument("--task", required=True, help="task text, e.g. 'hold the mug by its handle'")
     p.add_argument("--hand", help="target hand (default: the template's; see `cmt hands`)")
     p.add_argument("--num", type=int, default=8, metavar="N", help="grasps to produce (default 8)")
     p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (.json); maps go to <stem>.maps.npz")
     p.add_argument("--scale", type=float, default=1.0, help="scale of the target object (0.001 for millimetres)")
+    p.add_argument("--align", default="auto", metavar="auto|none|FILE",
+                   help="frame of the target: 'auto' aligns it to the template (up axis, yaw; default), 'none' "
+                        "trusts it is in the template's frame, FILE holds a 4x4 rigid transform target → template")
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: $CMT_CHECKPOINT or the shipped model)")
     p.add_argument("--sampler", choices=["ddim", "ddpm"], default="ddim", help="diffusion sampler (default ddim)")
     p.add_argument("--sampler-steps", type=int, metavar="S", help="denoising steps (default: 50 for ddim, T for ddpm)")
@@ -48,6 +53,16 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    declare_outputs(p, _outputs)
+
+
+def _outputs(args):
+    from pathlib import Path
+
+    out = Path(args.out)
+    maps = out.with_name(out.stem + ".maps.npz")  # TransferResult.maps_path
+    pictures = out.with_name(out.stem + "_pictures") if args.pictures else None  # viz.transfer_pictures_dir
+    return [out, maps], [pictures]
 
 
 def run(args) -> int:
@@ -68,6 +83,11 @@ def run(args) -> int:
         from ..errors import CmtError
 
         raise CmtError(str(exc)) from exc
+    align = args.align
+    if align not in ("auto", "none"):  # a transform file: read it before any work
+        from ..objects.align import load_alignment_file
+
+        align = load_alignment_file(align)
     pipe = TransferPipeline(checkpoint=args.checkpoint, device=args.device, config=config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -75,6 +95,7 @@ def run(args) -> int:
             args.template, args.object, args.task, hand=args.hand, template_object=args.template_object,
             num=args.num, target_scale=args.scale, simulate=args.simulate, simulator=args.simulator,
             protocol=args.protocol, trials=args.trials, workers=args.workers, progress=not args.no_progress,
+            align=align,
         )
     for w in caught:
         print(f"cmt transfer: warning: {w.message}", file=sys.stderr)
@@ -99,6 +120,10 @@ def print_summary(s: dict) -> None:
     row = summary_row(s)
     cols = [c for c in row if "simulation" in s or c not in ("SR", "simulator")]
     print_table([row], cols)
+    al = s.get("alignment")
+    if al and al.get("method") == "auto":
+        print(f"aligned the target to the template's frame (chamfer RMS {al['residual_m'] * 1000:.1f} mm; "
+              "the transform is in the grasp file)")
     t = s["timings_s"]
     print("stages (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
     files = s.get("files", {})

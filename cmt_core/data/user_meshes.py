@@ -40,7 +40,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import MeshError
-from ..objects.cloud import MAX_EXTENT_M, MESH_SUFFIXES
+from ..objects.cloud import MAX_EXTENT_M, MESH_SUFFIXES, empty_geometry_error
 from .tasks import Task
 
 LABEL_FORMAT = "cmt-labelled-mesh/1"
@@ -88,6 +88,8 @@ class UserObject:
         except Exception as exc:
             raise MeshError(f"{self.path}: could not be read ({exc})") from exc
         if len(mesh.faces) == 0:
+            if len(mesh.vertices) == 0:
+                raise empty_geometry_error(self.path, f"mesh {str(self.path)!r}")
             raise MeshError(f"{self.path}: no triangles")
         if self.scale != 1.0:
             mesh.apply_scale(self.scale)
@@ -95,8 +97,8 @@ class UserObject:
         if extent > MAX_EXTENT_M:
             raise MeshError(
                 f"{self.path} is {extent:.3g} units across; cmt works in metres and a hand-held object is "
-                f"well under {MAX_EXTENT_M:g} m. If the file is in millimetres pass scale=0.001 "
-                f"(--scale 0.001), giving {extent * 0.001:.3g} m."
+                f"at most {MAX_EXTENT_M:g} m. If the file is in millimetres pass --scale 0.001, "
+                f"giving {extent * 0.001:.3g} m."
             )
         if self.face_labels is not None and len(self.face_labels) != len(mesh.faces):
             raise MeshError(

@@ -1,15 +1,20 @@
 """Objects as cmt sees them: n surface points with outward normals, in metres.
 
 :class:`ObjectCloud` is the first arrow of the data flow (DESIGN.md §2): a mesh (obj, stl, ply,
-glb/gltf, off: anything trimesh reads) or a point cloud (ply without faces, npy, npz) becomes
-``N`` evenly spread surface points with outward unit normals, plus the signed distance the
-optimiser and metrics need (:meth:`ObjectCloud.sdf`).
+glb/gltf, off) or a point cloud (ply without faces; npy or npz arrays; xyz text, one
+``x y z [nx ny nz]`` per line) becomes ``N`` evenly spread surface points with outward unit
+normals (estimated when the file has none), plus the signed distance the optimiser and
+metrics need (:meth:`ObjectCloud.sdf`).
 
-Checks, each raising :class:`~cmt_core.errors.MeshError` with what to do:
-empty geometry, NaN/inf coordinates, all faces degenerate, an extent that looks like
-millimetres (largest side > 2 m: pass ``scale=0.001``) or like kilometres (< 1 mm). A mesh
-that is not watertight is used with a :class:`MeshWarning`: its signed distance takes the
-sign of the nearest surface's outward side (see :mod:`cmt_core.objects.sdf`).
+Objects that cannot be grasped are refused with :class:`~cmt_core.errors.MeshError` saying
+why and what to do: an empty file (no geometry), an unreadable one (damaged, or not the
+format its suffix says), NaN/inf coordinates, all faces degenerate, a single face, fewer
+than :data:`MIN_FACES` faces after cleaning, a surface under :data:`MIN_AREA_M2`, a flat
+object (thinner than :data:`MIN_THICKNESS_M`: no volume), and a bounding box whose largest
+side is over :data:`MAX_EXTENT_M` or under :data:`MIN_EXTENT_M` (wrong units: the message
+names the ``--scale`` to pass, e.g. ``--scale 0.001`` for millimetres). A mesh that is not
+watertight is used with a :class:`MeshWarning`: its signed distance takes the sign of the
+nearest surface's outward side (see :mod:`cmt_core.objects.sdf`).
 """
 
 from __future__ import annotations
@@ -31,14 +36,20 @@ from ..errors import MeshError
 from .sdf import GridSDF, ObjectSDF, PointCloudSDF, mesh_sdf
 
 DEFAULT_NUM_POINTS = 2048  #: N, as in the paper (appendix A.3)
-MAX_EXTENT_M = 2.0  #: a larger object is almost surely in millimetres
-MIN_EXTENT_M = 1e-3  #: a smaller one is almost surely in the wrong units too
+MAX_EXTENT_M = 1.0  #: largest bounding-box side a hand can grasp; larger is almost surely wrong units
+MIN_EXTENT_M = 0.01  #: smallest largest side (1 cm) a hand can grasp
+MIN_FACES = 4  #: fewest faces after cleaning (a tetrahedron: the smallest closed solid)
+MIN_AREA_M2 = 1e-4  #: smallest surface area (1 cm²)
+MIN_THICKNESS_M = 1e-3  #: an object thinner than this along its thinnest axis is flat (no volume)
+MIN_CLOUD_POINTS = 4  #: fewest points of a point cloud (the transfer itself needs 256)
 OVERSAMPLE = 4  #: candidates per kept point before farthest-point sampling
 NORMAL_NEIGHBOURS = 16  #: k of the PCA normal estimate for point clouds
 TANGENT_SIN = 0.25  #: an orientation edge must lie within asin(0.25) ≈ 15° of both tangent planes
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
-POINT_SUFFIXES = (".npy", ".npz")
+POINT_SUFFIXES = (".npy", ".npz", ".xyz")  #: point clouds; a .ply without faces is one too
+#: scale factors to suggest for a file in other units: millimetres, centimetres, inches
+_UNIT_SCALES = ((0.001, "millimetres"), (0.01, "centimetres"), (0.0254, "inches"))
 
 
 class MeshWarning(UserWarning):
@@ -177,15 +188,32 @@ def _check_scale(scale: float) -> float:
 def _check_extent(vertices: np.ndarray, what: str, scale: float) -> None:
     extent = float((vertices.max(0) - vertices.min(0)).max())
     if extent > MAX_EXTENT_M:
+        hint = "pass --scale with the factor that converts the file's units to metres"
+        for factor, units in _UNIT_SCALES:
+            if MIN_EXTENT_M <= extent * factor <= MAX_EXTENT_M:
+                hint = f"if the file is in {units}, pass --scale {factor:g} (giving {extent * factor:.3g} m)"
+                break
         raise MeshError(
-            f"{what} is {extent:.3g} m across (scale={scale:g}); cmt works in metres and a hand-held "
-            f"object is well under {MAX_EXTENT_M:g} m. If the file is in millimetres, load it with "
-            f"scale=0.001 (giving {extent * 0.001:.3g} m)."
+            f"{what} is {extent:.3g} m across (scale {scale:g}); cmt works in metres and grasps objects "
+            f"up to {MAX_EXTENT_M:g} m: {hint}"
         )
     if extent < MIN_EXTENT_M:
         raise MeshError(
-            f"{what} is only {extent:.3g} m across (scale={scale:g}); cmt works in metres. "
-            "Check the file's units and pass the matching scale (e.g. scale=1000 for kilometres)."
+            f"{what} is only {extent * 1000:.3g} mm across (scale {scale:g}); a hand grasps objects of at least "
+            f"{MIN_EXTENT_M * 100:g} cm. cmt works in metres: if the file is in other units pass --scale with the "
+            "factor that converts them to metres"
+        )
+
+
+def _check_thickness(vertices: np.ndarray, what: str) -> None:
+    """Refuse a flat object: extent along its thinnest principal axis under :data:`MIN_THICKNESS_M`."""
+    centred = vertices - vertices.mean(0)
+    _, _, axes = np.linalg.svd(centred, full_matrices=False)
+    thin = float(np.ptp(centred @ axes[-1]))
+    if thin < MIN_THICKNESS_M:
+        raise MeshError(
+            f"{what} is flat ({thin * 1000:.3g} mm thick along its thinnest axis, so it has no volume); a hand "
+            "needs a solid object: give a closed mesh, or a scan of the whole object, not a single sheet"
         )
 
 
@@ -200,10 +228,26 @@ def _prepare_mesh(mesh, what: str, scale: float):
     _check_finite(vertices, what)
     mesh = trimesh.Trimesh(vertices * scale, faces, process=True, validate=False)
     mesh.update_faces(mesh.nondegenerate_faces(height=1e-12))
+    mesh.update_faces(mesh.unique_faces())
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0 or mesh.area <= 0:
         raise MeshError(f"{what}: every face is degenerate (zero area); the mesh has no surface")
+    if len(mesh.faces) == 1:
+        raise MeshError(
+            f"{what} is a single triangle; a hand needs a solid object: give a closed mesh of the whole object"
+        )
+    if len(mesh.faces) < MIN_FACES:
+        raise MeshError(
+            f"{what} has only {len(mesh.faces)} faces after removing degenerate and duplicate ones; a graspable "
+            f"object needs at least {MIN_FACES} (a closed solid): give a mesh of the whole object"
+        )
     _check_extent(np.asarray(mesh.vertices), what, scale)
+    if mesh.area < MIN_AREA_M2:
+        raise MeshError(
+            f"{what} has a surface of only {mesh.area * 1e4:.3g} cm² (under {MIN_AREA_M2 * 1e4:g} cm²); "
+            "too little for a hand to touch: check the file's units (--scale) or give the whole object"
+        )
+    _check_thickness(np.asarray(mesh.vertices), what)
     trimesh.repair.fix_winding(mesh)
     # orientation: Σ area·n·(c − centre) is 3× the volume on a closed mesh and keeps its sign
     # on a nearly closed one; negative means the faces point inward.
@@ -271,13 +315,18 @@ class ObjectCloud:
                 f"{what}: unsupported file type {suffix!r}; use a mesh ({', '.join(MESH_SUFFIXES)}) "
                 f"or a point cloud (.ply, {', '.join(POINT_SUFFIXES)})"
             )
+        if path.is_dir():
+            raise MeshError(f"{what} is a folder, not a file")
         try:
             geom = trimesh.load(str(path), process=False)
         except Exception as exc:  # trimesh raises many types for unreadable files
-            raise MeshError(f"{what} could not be read: {exc}") from exc
+            kind = suffix.lstrip(".").upper()
+            raise MeshError(
+                f"{what} could not be read as {kind} ({exc}); check what the file is and export the object again"
+            ) from exc
         if isinstance(geom, trimesh.Scene):
             if not geom.geometry:
-                raise MeshError(f"{what} contains no geometry")
+                raise empty_geometry_error(path, what)
             meshes = [g for g in geom.dump() if isinstance(g, trimesh.Trimesh)]
             if not meshes:
                 clouds = [g for g in geom.dump() if isinstance(g, trimesh.PointCloud)]
@@ -335,9 +384,15 @@ class ObjectCloud:
             raise MeshError(f"{what} must have shape (M, 3), got {points.shape}")
         if len(points) == 0:
             raise MeshError(f"{what} is empty; check the file")
+        if len(points) < MIN_CLOUD_POINTS:
+            raise MeshError(
+                f"{what} has only {len(points)} points; a point cloud of an object needs many "
+                "(a scan of its surface), or give a mesh"
+            )
         _check_finite(points, what)
         points = points * scale
         _check_extent(points, what, scale)
+        _check_thickness(points, what)
         if normals is not None:
             normals = np.asarray(normals, dtype=np.float64)
             if normals.shape != points.shape:
@@ -405,6 +460,32 @@ class ObjectCloud:
             cloud_normals=None if self.cloud_normals is None else self.cloud_normals.to(device),
         )
 
+    def transformed(self, matrix) -> "ObjectCloud":
+        """A copy moved by the rigid (4, 4) ``matrix``: points, normals, mesh and cloud points
+        (its signed-distance cache is not shared)."""
+        m = torch.as_tensor(np.asarray(matrix), dtype=self.points.dtype, device=self.points.device)
+        r, t = m[:3, :3], m[:3, 3]
+        mesh = None
+        if self.mesh is not None:
+            mesh = self.mesh.copy()
+            mesh.apply_transform(np.asarray(matrix, dtype=np.float64))
+
+        def move(x, rotate_only=False):
+            if x is None:
+                return None
+            rr, tt = r.to(x.dtype), t.to(x.dtype)
+            return x @ rr.T if rotate_only else x @ rr.T + tt
+
+        return ObjectCloud(
+            points=move(self.points),
+            normals=move(self.normals, rotate_only=True),
+            mesh=mesh,
+            source=self.source,
+            scale=self.scale,
+            cloud_points=move(self.cloud_points),
+            cloud_normals=move(self.cloud_normals, rotate_only=True),
+        )
+
     def sdf(self, kind: Literal["auto", "mesh", "grid", "points"] = "auto", *, resolution: int = 96) -> ObjectSDF:
         """The object's signed distance (positive outside), built once and cached.
 
@@ -460,9 +541,76 @@ def _ply_normals(geom) -> np.ndarray | None:
     return np.stack(cols, axis=1)
 
 
+#: first words of the lines of a text mesh file that carry no geometry
+_TEXT_NON_GEOMETRY = ("#", "solid", "endsolid", "off", "mtllib", "o ", "g ", "s ", "usemtl")
+
+
+def empty_geometry_error(path: Path, what: str) -> MeshError:
+    """Why trimesh found nothing in ``path``: an empty file, or one it cannot read."""
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = None
+    if text is not None:
+        lines = [ln.strip().lower() for ln in text.splitlines()]
+        if not [ln for ln in lines if ln and not ln.startswith(_TEXT_NON_GEOMETRY)]:
+            return MeshError(f"{what} contains no geometry (the file is empty); export the object again")
+    kind = path.suffix.lower().lstrip(".").upper()
+    return MeshError(
+        f"{what} could not be read as {kind}: {len(raw)} bytes but no vertices or faces in that format "
+        f"(a damaged file, or not really {kind}); check what the file is and export the object again"
+    )
+
+
+def _read_xyz(path: Path, what: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """An .xyz text cloud: one point per line, ``x y z`` then optionally ``nx ny nz``.
+
+    Values are separated by spaces, tabs or commas; lines starting with ``#`` are comments.
+    Columns 4-6 are read as normals when every row of them has unit length (within 5 %);
+    otherwise (colours, intensities) the columns after ``x y z`` are ignored and normals are
+    estimated.
+    """
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MeshError(
+            f"{what} could not be read as XYZ: it is not text (one 'x y z [nx ny nz]' per line)"
+        ) from None
+    rows = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        line = line.split("#", 1)[0].replace(",", " ").strip()
+        if not line:
+            continue
+        try:
+            rows.append([float(v) for v in line.split()])
+        except ValueError:
+            raise MeshError(
+                f"{what} could not be read as XYZ: line {number} is not numbers ({line[:40]!r}); the format is "
+                "one 'x y z [nx ny nz]' per line"
+            ) from None
+    if not rows:
+        raise MeshError(f"{what} contains no geometry (the file is empty); export the object again")
+    widths = {len(r) for r in rows}
+    if len(widths) != 1 or min(widths) < 3:
+        raise MeshError(
+            f"{what} could not be read as XYZ: rows have {sorted(widths)} values; every line needs "
+            "'x y z' or 'x y z nx ny nz'"
+        )
+    arr = np.asarray(rows, dtype=np.float64)
+    points = arr[:, :3]
+    if arr.shape[1] >= 6:
+        length = np.linalg.norm(arr[:, 3:6], axis=1)
+        if np.all(np.abs(length - 1.0) < 0.05):
+            return points, arr[:, 3:6]
+    return points, None
+
+
 def _read_point_file(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """(M, 3) points and optional (M, 3) normals from .npy ((M, 3) or (M, 6)) or .npz."""
+    """(M, 3) points and optional (M, 3) normals from .npy ((M, 3) or (M, 6)), .npz or .xyz."""
     what = f"point cloud {path.name!r}"
+    if path.suffix.lower() == ".xyz":
+        return _read_xyz(path, what)
     try:
         if path.suffix.lower() == ".npy":
             arr = np.load(path, allow_pickle=False)

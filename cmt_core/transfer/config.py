@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
+from ..metrics import MAX_PENETRATION_MM, MIN_CONTACT_PARTS
 from ..recovery.config import RecoveryConfig
 from ..robust_filter import FilterConfig
 
@@ -42,7 +43,14 @@ class TransferConfig:
     #: metrics); 64 builds in a quarter of the time of 96 on a CPU
     sdf_resolution: int = 64
     #: recovered grasps penetrating deeper than this (mm) are flagged ``ok: false``
-    max_penetration_mm: float = 5.0
+    max_penetration_mm: float = MAX_PENETRATION_MM
+    #: without a simulator, ``ok`` also needs this many canonical parts within 2 mm of the
+    #: surface (:func:`~cmt_core.metrics.grasp_ok`); with one, its success verdict
+    min_contact_parts: int = MIN_CONTACT_PARTS
+    #: frame alignment of the target to the template (:mod:`cmt_core.objects.align`):
+    #: "auto" estimates it (the file's own frame is kept when it fits as well), "none" trusts
+    #: that the target is in the template's frame already
+    align: Literal["auto", "none"] = "auto"
 
     def __post_init__(self) -> None:
         if self.num < 1:
@@ -51,6 +59,8 @@ class TransferConfig:
             raise ValueError(f"sampler must be 'ddim' or 'ddpm', got {self.sampler!r}")
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be positive, got {self.steps}")
+        if self.align not in ("auto", "none"):
+            raise ValueError(f"align must be 'auto' or 'none' (or pass a matrix to run()), got {self.align!r}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be at least 1, got {self.batch_size}")
         if self.num_points is not None and self.num_points < MIN_TARGET_POINTS:

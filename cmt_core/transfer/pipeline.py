@@ -10,6 +10,11 @@
 
 Stages (DESIGN.md §2), each timed in :attr:`TransferResult.timings` (seconds):
 
+0. (inside ``maps``) the target is aligned to the template's frame
+   (:func:`~cmt_core.objects.align.estimate_alignment`, or a given 4x4 transform); every
+   later stage runs in the template's frame, and the grasps and maps come back in the
+   target's own frame (:attr:`TransferResult.alignment` records the transform and its fit);
+
 1. ``maps``: contact, part and direction maps of the template grasps on the template's
    N points (:func:`~cmt_core.maps.maps_from_hand`), for the template's own hand;
 2. ``sampling``: the cascaded diffusion model samples the target's maps, sample ``i``
@@ -18,8 +23,12 @@ Stages (DESIGN.md §2), each timed in :attr:`TransferResult.timings` (seconds):
    per part (:func:`~cmt_core.robust_filter.robust_filter`), in the target hand's parts;
 4. ``recovery``: the target hand's pose is optimised against the filtered maps
    (:class:`~cmt_core.recovery.GraspRecovery`, all grasps in one batch);
-5. ``metrics``: penetration, contact coverage, and the contact error between the
-   recovered grasp's contact map and the sampled one;
+5. ``metrics``: penetration, contact coverage, the canonical parts touching the object,
+   the contact error between the recovered grasp's contact map and the sampled one, and the
+   sampled map's contact mass (its mean over the N points: 0 for a map that touches
+   nothing, whose contact error is then small for a hand that touches nothing either);
+   ``ok`` (:func:`~cmt_core.metrics.grasp_ok`): penetration ≤ 5 mm and contact (two parts
+   within 2 mm, or the simulator's success where one ran);
 6. ``simulation`` (optional): the default simulator's lift protocol.
 """
 
@@ -40,6 +49,7 @@ from torch import Tensor
 
 from ..errors import CmtError, MeshError, UnknownHandError
 from ..grasp_file import GraspSet, load_grasp_file, save_grasp_file
+from ..metrics import grasp_ok
 from ..objects.cloud import ObjectCloud
 from .config import MIN_TARGET_POINTS, TransferConfig
 from .model_store import load_transfer_model, resolve_device
@@ -60,7 +70,7 @@ class TransferResult:
 
     hand: Any  #: the target :class:`~cmt_core.hands.model.HandModel`
     poses: Tensor  #: (B, 9 + D) recovered grasps, target object frame
-    metrics: list[dict]  #: B dicts: contact_error, penetration_mm, coverage, reliable_points, ...
+    metrics: list[dict]  #: B dicts: contact_error, contact_mass, penetration_mm, coverage, contact_parts, ok, ...
     target: ObjectCloud  #: the target's N points and normals (and mesh, when it has one)
     maps: dict[str, np.ndarray]  #: sampled target maps: contact (B, N), part (B, N), direction (B, N, 3)
     template_maps: dict[str, np.ndarray]  #: the template's maps (K, N...) and points (N, 3)
@@ -72,6 +82,8 @@ class TransferResult:
     simulation: list | None = None  #: :class:`~cmt_core.sim.result.GraspResult` per grasp
     simulator: str | None = None
     settings: dict = field(default_factory=dict)
+    #: the target's alignment to the template frame (:meth:`Alignment.to_dict`), or None
+    alignment: dict | None = None
 
     @property
     def num(self) -> int:
@@ -96,12 +108,15 @@ class TransferResult:
             "task_known": None if self.task_match is None else self.task_match.known,
             "grasps": self.num,
             "contact_error": mean("contact_error"),
+            "contact_mass": mean("contact_mass"),
+            "contact_parts": mean("contact_parts"),
             "penetration_mm": mean("penetration_mm"),
             "coverage": mean("coverage"),
             "reliable_fraction": mean("reliable_fraction"),
             "ok": int(sum(bool(r.get("ok")) for r in m)),
             "timings_s": {k: round(v, 4) for k, v in self.timings.items()},
             "seconds_per_grasp": round(self.seconds_per_grasp(), 4),
+            "alignment": self.alignment,
         }
         if self.simulation is not None:
             from ..sim.result import summarize
@@ -158,26 +173,31 @@ class TransferResult:
 def summary_row(summary: dict) -> dict[str, str | int]:
     """One table row (display strings) of a :meth:`TransferResult.summary`.
 
-    Columns: hand, from, grasps, ok, contact err, pen mm, coverage, SR, simulator,
-    s/grasp; SR and simulator read "-" when the grasps were not simulated.
+    Columns: SR and simulator first when the grasps were simulated (last, reading "-",
+    when not), then hand, from, grasps, ok, contact err, map mass (the sampled map's mean
+    contact, beside the error it is compared with), pen mm, coverage, s/grasp.
     """
 
     def fmt(x, spec: str = ".3f") -> str:
         return "-" if x is None or not math.isfinite(x) else format(x, spec)
 
     sim = summary.get("simulation")
-    return {
+    sim_cols = {
+        "SR": "-" if sim is None else fmt(sim.get("success"), ".2f"),
+        "simulator": "-" if sim is None else summary["simulator"],
+    }
+    row = {
         "hand": summary["hand"],
         "from": summary["template_hand"],
         "grasps": summary["grasps"],
         "ok": summary["ok"],
         "contact err": fmt(summary["contact_error"]),
+        "map mass": fmt(summary.get("contact_mass")),
         "pen mm": fmt(summary["penetration_mm"], ".2f"),
         "coverage": fmt(summary["coverage"]),
-        "SR": "-" if sim is None else fmt(sim.get("success"), ".2f"),
-        "simulator": "-" if sim is None else summary["simulator"],
         "s/grasp": fmt(summary["seconds_per_grasp"], ".2f"),
     }
+    return {**sim_cols, **row} if sim is not None else {**row, **sim_cols}
 
 
 @contextmanager
@@ -221,6 +241,8 @@ class TransferPipeline:
         #: clouds loaded from files, by (path, mtime, scale, N, seed): repeated runs on one
         #: object (several hands, benchmarks) reuse its points and signed-distance grid
         self._clouds: dict[tuple, ObjectCloud] = {}
+        #: targets moved into a template's frame, by (id of the cloud, transform bytes)
+        self._aligned: dict[tuple, tuple[ObjectCloud, ObjectCloud]] = {}
 
     # ------------------------------------------------------------------ resources
     @property
@@ -303,6 +325,41 @@ class TransferPipeline:
         return self._matcher.check(task)
 
     # ------------------------------------------------------------------ stages
+    def align_target(self, template: ObjectCloud, target: ObjectCloud, align=None):
+        """(Alignment, target in the template's frame) for ``align``: "auto" (estimate it),
+        "none" (trust the target's frame), a (4, 4) rigid transform or a file holding one."""
+        from ..objects.align import Alignment, check_rigid, estimate_alignment, fit_of, load_alignment_file
+
+        align = self.config.align if align is None else align
+        tp = template.points.detach().cpu().numpy()
+        ap = target.points.detach().cpu().numpy()
+        if isinstance(align, str) and align == "auto":
+            alignment = estimate_alignment(tp, ap, seed=self.config.seed)
+        elif isinstance(align, str) and align == "none":
+            alignment = Alignment(np.eye(4), 0.0, 0.0, "none")
+        elif isinstance(align, (str, os.PathLike)):
+            alignment = fit_of(tp, ap, load_alignment_file(align), "given")
+        else:
+            alignment = fit_of(tp, ap, check_rigid(align), "given")
+        if alignment.poor and alignment.method != "none":
+            warnings.warn(
+                f"the target fits the template's shape poorly after alignment (chamfer RMS "
+                f"{alignment.residual_m * 1000:.1f} mm, {alignment.relative_residual:.2f} of the template's radius): "
+                "the objects may differ too much for a reliable frame; check the result, or give the transform "
+                "(--align FILE)",
+                stacklevel=3,
+            )
+        if alignment.is_identity:
+            return alignment, target
+        key = (id(target), alignment.matrix.tobytes())
+        hit = self._aligned.get(key)
+        if hit is None or hit[0] is not target:
+            if len(self._aligned) >= CLOUD_CACHE:
+                self._aligned.pop(next(iter(self._aligned)))
+            hit = (target, target.transformed(alignment.matrix))
+            self._aligned[key] = hit
+        return alignment, hit[1]
+
     def template_maps(self, grasps: GraspSet, cloud: ObjectCloud) -> dict[str, Tensor]:
         """Maps of every grasp of ``grasps`` on ``cloud``: contact (K, N), part (K, N), direction (K, N, 3)."""
         from ..maps import maps_from_hand
@@ -361,6 +418,7 @@ class TransferPipeline:
         trials: int | None = None,
         workers: int = 1,
         progress: bool = False,
+        align=None,
     ) -> TransferResult:
         """Transfer ``template_grasps`` (a grasp file of any registered hand) onto
         ``target_object`` (mesh or point cloud path, trimesh, (M, 3) array or ObjectCloud)
@@ -368,6 +426,9 @@ class TransferPipeline:
 
         ``template_object``: the template's object (default: the mesh the grasp file names).
         ``simulate``: also run ``simulator`` (default: the best available) with ``protocol``.
+        ``align``: the target's frame alignment (default ``config.align``): "auto", "none",
+        a (4, 4) rigid transform from the target's frame to the template's, or a file holding
+        one. Grasps and maps are returned in the target's own frame.
         """
         from ..recovery.from_maps import build_targets
         from ..recovery.recover import GraspRecovery
@@ -394,7 +455,8 @@ class TransferPipeline:
 
         with _timed(timings, "maps"):
             tcloud = self.load_object(template_object, scale=template_scale or 1.0, what="template")
-            target = self.load_object(target_object, scale=target_scale, what="target")
+            target_own = self.load_object(target_object, scale=target_scale, what="target")
+            alignment, target = self.align_target(tcloud, target_own, align)
             tmaps = self.template_maps(grasps, tcloud)
         k = tmaps["contact"].shape[0]
         indices = torch.arange(num) % k
@@ -422,6 +484,8 @@ class TransferPipeline:
             for m, r in zip(metrics, sim_results):
                 m["sim_success"] = bool(r.success)
                 m["sim_trial_rate"] = float(r.success_rate)
+                m["ok"] = grasp_ok(m.get("penetration_mm", math.inf), m.get("contact_parts"), m["sim_success"],
+                                   max_penetration_mm=cfg.max_penetration_mm, min_contact_parts=cfg.min_contact_parts)
 
         settings = {
             "sampler": cfg.sampler,
@@ -432,13 +496,22 @@ class TransferPipeline:
             "recovery_restarts": rcfg.restarts,
             "seed": cfg.seed,
             "checkpoint": str(self.checkpoint_path) if self.checkpoint_path else None,
+            "alignment": alignment.to_dict(),
         }
+        # back into the target's own frame: the poses, and the direction vectors of the maps
+        poses = rec.poses.detach()
+        maps_out = {k2: v.detach().cpu().numpy() for k2, v in sampled.items()}
+        if not alignment.is_identity:
+            from ..objects.align import transform_poses
+
+            poses = transform_poses(poses, alignment.inverse)
+            maps_out["direction"] = (maps_out["direction"] @ alignment.matrix[:3, :3]).astype(maps_out["direction"].dtype)
         return TransferResult(
             hand=target_hand,
-            poses=rec.poses.detach(),
+            poses=poses,
             metrics=metrics,
-            target=target,
-            maps={k2: v.detach().cpu().numpy() for k2, v in sampled.items()},
+            target=target_own,
+            maps=maps_out,
             template_maps={
                 "points": tcloud.points.cpu().numpy(),
                 "normals": tcloud.normals.cpu().numpy(),
@@ -452,6 +525,7 @@ class TransferPipeline:
             simulation=sim_results,
             simulator=sim_name,
             settings=settings,
+            alignment=alignment.to_dict(),
         )
 
     def _metrics(self, hand, rec, target: ObjectCloud, sdf, sampled, targets, fres, indices) -> list[dict]:
@@ -459,6 +533,7 @@ class TransferPipeline:
         from ..metrics import evaluate_grasps
 
         cfg = self.config
+        mass = sampled["contact"].float().mean(1).cpu()
         with torch.no_grad():
             state = hand.forward(rec.poses)
             got = maps_from_hand(hand, state, target.points, target.normals)
@@ -475,7 +550,9 @@ class TransferPipeline:
             row["reliable_fraction"] = float(reliable[i]) / max(1, int(in_contact[i]))
             if fres is not None:
                 row["valid_parts"] = int(fres.part_valid[i].sum())
-            row["ok"] = bool(row.get("penetration_mm", math.inf) <= cfg.max_penetration_mm)
+            row["contact_mass"] = float(mass[i])
+            row["ok"] = grasp_ok(row.get("penetration_mm", math.inf), row.get("contact_parts"),
+                                 max_penetration_mm=cfg.max_penetration_mm, min_contact_parts=cfg.min_contact_parts)
         return rows
 
     def _simulate(self, hand, poses, target: ObjectCloud, simulator, protocol, trials, workers, timings):

@@ -250,6 +250,38 @@ def _grid(fig, rows: int, cols: int, *, top: float, left: float = 0.0):
 
 
 TITLE_INCHES = 0.45  #: space above the panels for the figure title and panel titles
+TITLE_SIZES = (9, 8, 7, 6)  #: figure title font sizes (pt) tried in turn until the title fits
+TITLE_MARGIN_INCHES = 0.08  #: clear space kept between the title and the figure's left and right edges
+
+
+def _suptitle(fig, text: str):
+    """The figure title, shrunk (then wrapped onto two lines, then shortened with "…") to fit
+    the figure's width, so that it is never cut off at the edges."""
+    import textwrap
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    room = (fig.get_figwidth() - 2 * TITLE_MARGIN_INCHES) * fig.dpi
+    y = 1 - 0.06 / fig.get_figheight()
+
+    def place(label: str, size: float):
+        t = fig.suptitle(label, fontsize=size, y=y, va="top")
+        return t, t.get_window_extent(renderer).width
+
+    for size in TITLE_SIZES:
+        t, width = place(text, size)
+        if width <= room:
+            return t
+    chars = max(10, int(len(text) * room / width))
+    lines = textwrap.wrap(text, chars)
+    while True:
+        label = "\n".join(lines[:2]) if len(lines) <= 2 else lines[0] + "\n" + lines[1].rstrip() + "…"
+        t, width = place(label, TITLE_SIZES[-1])
+        if width <= room or chars <= 10:
+            return t
+        chars -= max(1, chars // 10)
+        lines = textwrap.wrap(text, chars)
 
 
 def save_map_figure(
@@ -278,7 +310,7 @@ def save_map_figure(
     fig = _figure(3 * PANEL_INCHES, PANEL_INCHES + KEY_INCHES + TITLE_INCHES)
     scenes, keys = _grid(fig, 1, 3, top=TITLE_INCHES)
     _map_row(fig, scenes[0], keys[0], points, contact, part, direction, Camera.view(view), normals)
-    fig.suptitle(title or f"maps on {len(points)} points", fontsize=9, y=1 - 0.06 / fig.get_figheight(), va="top")
+    _suptitle(fig, title or f"maps on {len(points)} points")
     return _save(fig, path)
 
 
@@ -313,7 +345,7 @@ def save_transfer_figure(
         pos = scenes[r][0].get_position()
         fig.text(0.5 * label_inches / fig.get_figwidth(), (pos.y0 + pos.y1) / 2, name, rotation=90,
                  ha="center", va="center", fontsize=9, weight="bold")
-    fig.suptitle(title or "contact map transfer", fontsize=9, y=1 - 0.06 / fig.get_figheight(), va="top")
+    _suptitle(fig, title or "contact map transfer")
     return _save(fig, path)
 
 
@@ -376,5 +408,5 @@ def save_grasp_figure(
         ax.set_axis_off()
     if contact is None and len(views) > 1:
         keys[0][1].set_axis_off()
-    fig.suptitle(title or f"{hand.name} grasp", fontsize=9, y=1 - 0.06 / fig.get_figheight(), va="top")
+    _suptitle(fig, title or f"{hand.name} grasp")
     return _save(fig, path)
