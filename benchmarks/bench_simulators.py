@@ -26,7 +26,7 @@ import torch
 
 from cmt_core import build_registry
 from cmt_core.sim.parallel import EvaluationJob, EvaluationPool, evaluate_chunked
-from cmt_core.sim.pinch import box_mesh, perturb_poses, pinch_grasp
+from cmt_core.testing.pinch import box_mesh, perturb_poses, pinch_grasp
 
 HALF = 0.0175
 SIM_MODULES = ("cmt_plugins.simulators.sapien_sim", "cmt_plugins.simulators.geometry")

@@ -53,9 +53,9 @@ def main(argv: list[str] | None = None) -> int:
         indices = torch.zeros(args.samples, dtype=torch.long)  # the file's first grasp, several seeds
         gen = torch.Generator().manual_seed(0)
         maps = pipe.sample_maps(tcloud, tmaps, target, TEXT, indices, gen)
-        sampled[name] = maps["contact"].float().mean(0).cpu()
+        sampled[name] = maps.contact.float().mean(0).cpu()
         idx, _, _ = correspondence(tcloud.points[None].float(), target.points[None].float(), k=1)
-        copies[name] = tmaps["contact"][0].float().cpu()[idx[0, :, 0]]
+        copies[name] = tmaps.contact[0].float().cpu()[idx[0, :, 0]]
     rows = {}
     for name in TEMPLATES:
         other = next(n for n in TEMPLATES if n != name)

@@ -25,7 +25,7 @@ from typing import Iterable
 import pluggy
 
 from . import hookspecs
-from .errors import PluginError, UnknownHandError, UnknownSimulatorError
+from .errors import CmtError, PluginError, UnknownHandError, UnknownSimulatorError
 from .specs import HandSpec, SimulatorSpec
 
 ENTRY_POINT_GROUP = "cmt"
@@ -127,6 +127,34 @@ class Registry:
             if spec.available()[0]:
                 return spec
         raise UnknownSimulatorError("<default>", list(self._simulators))
+
+    def choose_simulator(self, name: str | None = None) -> tuple[SimulatorSpec, str]:
+        """The simulator spec to use, and a note (or "") when the default fell back.
+
+        An explicit ``name`` that is unavailable is an error naming why; with no name, the
+        available simulator of highest priority, noting any better one that is unavailable.
+        """
+        if name is not None:
+            spec = self.simulator_spec(name)
+            ok, why = spec.available()
+            if not ok:
+                raise CmtError(f"simulator {name!r} is not available: {why}. See `cmt simulators`.")
+            return spec, ""
+        if not self.simulator_names():
+            raise CmtError(
+                "no simulator is registered (is CMT_DISABLE_PLUGIN_AUTOLOAD set, or cmt's entry points not installed?)"
+            )
+        spec = self.default_simulator()
+        better = [
+            (s, s.available()[1])
+            for s in (self.simulator_spec(n) for n in self.simulator_names())
+            if s.priority > spec.priority
+        ]
+        note = ""
+        if better:
+            skipped = "; ".join(f"{s.name!r} (priority {s.priority}): {why}" for s, why in better)
+            note = f"falling back to simulator {spec.name!r} (priority {spec.priority}) because {skipped}"
+        return spec, note
 
     def load_simulator(self, name: str | None = None, **options):
         spec = self.default_simulator() if name is None else self.simulator_spec(name)

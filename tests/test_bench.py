@@ -159,3 +159,22 @@ def test_missing_real_objects_are_reported(micro_run, tmp_path, capsys):
     run_bench(replace(profile, real_objects=1), replace(opts, out=tmp_path / "out", ycb=missing), limit=0)
     err = capsys.readouterr().err
     assert "no YCB scans" in err and str(missing) in err
+
+
+def test_ycb_root_is_named_explicitly_never_guessed(tmp_path, monkeypatch):
+    """--ycb, then --reference DIR/objects/ycb, then $CMT_YCB, then $CMT_REFERENCE_DIR; a
+    reference folder beside the working directory is not picked up on its own."""
+    from cmt_core.bench.runner import REFERENCE_ENV, YCB_ENV, ycb_root
+
+    monkeypatch.delenv(YCB_ENV, raising=False)
+    monkeypatch.delenv(REFERENCE_ENV, raising=False)
+    (tmp_path / "shared" / "reference" / "objects" / "ycb").mkdir(parents=True)
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")
+    assert ycb_root() is None
+    monkeypatch.setenv(REFERENCE_ENV, str(tmp_path / "env_ref"))
+    assert ycb_root() == tmp_path / "env_ref" / "objects" / "ycb"
+    monkeypatch.setenv(YCB_ENV, str(tmp_path / "env_ycb"))
+    assert ycb_root() == tmp_path / "env_ycb"
+    assert ycb_root(reference=tmp_path / "ref") == tmp_path / "ref" / "objects" / "ycb"
+    assert ycb_root(tmp_path / "mine", reference=tmp_path / "ref") == tmp_path / "mine"

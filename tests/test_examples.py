@@ -112,10 +112,17 @@ def check_outputs(path: Path, hand: str, from_hand: str, num: int, *, simulated:
 
 
 def table_column(printed: str) -> list[str]:
-    """First column of each row of the table an example printed."""
+    """The object (or, without one, the hand) column of each row of the table an example printed, cut at the
+    spans of the dashed rule under the header (cells may hold spaces); a simulated run's
+    table leads with SR and the simulator, so the column is found by its header."""
+    import re
+
     lines = printed.splitlines()
-    header = next(i for i, line in enumerate(lines) if line.startswith(("hand ", "object ")))
-    return [line.split()[0] for line in lines[header + 2 :] if line.strip() and not line.startswith("wrote ")]
+    header = next(i for i, line in enumerate(lines) if {"hand", "object"} & set(line.split()))
+    spans = [m.span() for m in re.finditer(r"-+", lines[header + 1])]
+    names = [lines[header][a:b].strip() for a, b in spans]
+    a, b = spans[names.index("object") if "object" in names else names.index("hand")]
+    return [line[a:b].strip() for line in lines[header + 2 :] if line.strip() and not line.startswith("wrote ")]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)

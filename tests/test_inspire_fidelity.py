@@ -9,7 +9,7 @@ Fidelity (needs ``../shared/reference/hands/inspire_hand``, skipped without it):
 
 The real URDF has no pad points (its ``*_tip`` links sit at the tip ends), so the pads are
 fixed points in the real distal links' frames, measured on the real meshes by
-``plugins/hands/inspire/fit_primitives.py``; a test checks that they lie on those meshes.
+``tools/inspire/fit_primitives.py``; a test checks that they lie on those meshes.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import torch
 
 REPO = Path(__file__).resolve().parents[1]
 PLUGIN_DIR = REPO / "plugins" / "hands" / "inspire"
+TOOLS_DIR = REPO / "tools" / "inspire"
 REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "hands" / "inspire_hand"
 REFERENCE_URDF = REFERENCE / "inspire_hand_right.urdf"
 
@@ -65,10 +66,10 @@ def _plugin():
 
 
 def _build_urdf_module():
-    """build_urdf.py is a script beside the plugin, not part of its import surface."""
+    """build_urdf.py is a maintainer script in tools/, not part of the plugin."""
     name = "_cmt_inspire_build_urdf"
     if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, PLUGIN_DIR / "build_urdf.py")
+        spec = importlib.util.spec_from_file_location(name, TOOLS_DIR / "build_urdf.py")
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module  # dataclasses look their module up while the file runs
         spec.loader.exec_module(module)

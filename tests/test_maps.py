@@ -203,3 +203,65 @@ def test_maps_from_hand_uses_the_hand_interface(box):
     via_hand = maps_from_hand(hand, state, box.points, box.normals)
     direct = compute_maps(box.points, box.normals, hand_pts[None].float(), labels, centres, mask)
     assert torch.allclose(via_hand.contact, direct.contact) and torch.equal(via_hand.part, direct.part)
+
+
+# ----------------------------------------------------------------------------- one currency
+def _sampled(b=3, n=7):
+    g = torch.Generator().manual_seed(0)
+    contact = torch.rand(b, n, generator=g)
+    part = torch.randint(0, NUM_PARTS, (b, n), generator=g)
+    direction = torch.nn.functional.normalize(torch.randn(b, n, 3, generator=g), dim=-1)
+    return {"contact": contact, "part": part, "part_probs": torch.rand(b, n, NUM_PARTS), "direction": direction}
+
+
+def test_object_maps_from_sampled_keeps_the_three_maps():
+    from cmt_core.maps import ObjectMaps
+
+    raw = _sampled()
+    maps = ObjectMaps.from_sampled(raw)
+    assert maps.batch_size == 3 and maps.num_points == 7 and maps.has_parts
+    assert maps.distance is None and maps.nearest is None
+    assert sorted(maps.arrays()) == ["contact", "direction", "part"], "part_probs is not a map"
+    for name in ("contact", "part", "direction"):
+        assert torch.equal(maps[name], raw[name])
+    contact_only = ObjectMaps.from_sampled({"contact": raw["contact"]})
+    assert not contact_only.has_parts and list(contact_only.arrays()) == ["contact"]
+    with pytest.raises(KeyError):
+        maps["part_probs"]
+
+
+def test_object_maps_select_and_concatenate_rows():
+    from cmt_core.maps import ObjectMaps
+
+    maps = ObjectMaps.from_sampled(_sampled())
+    rows = torch.tensor([2, 0, 2])
+    picked = maps[rows]
+    assert torch.equal(picked.direction, maps.direction[rows]) and torch.equal(picked.part, maps.part[rows])
+    joined = ObjectMaps.cat([maps[:1], maps[1:]])
+    for name in ("contact", "part", "direction"):
+        assert torch.equal(joined[name], maps[name])
+    assert maps[0:1].batch_size == 1
+
+
+def test_object_maps_refuse_inconsistent_shapes():
+    from cmt_core.maps import ObjectMaps
+
+    raw = _sampled()
+    with pytest.raises(ValueError, match="part map"):
+        ObjectMaps(raw["contact"], raw["part"][:, :5], raw["direction"])
+    with pytest.raises(ValueError, match="direction map"):
+        ObjectMaps(raw["contact"], raw["part"], raw["direction"][..., :2])
+
+
+def test_save_maps_accepts_object_maps(tmp_path):
+    import numpy as np
+
+    from cmt_core.maps import ObjectMaps
+    from cmt_core.maps.io import load_maps, save_maps
+
+    raw = _sampled()
+    points = torch.rand(7, 3)
+    save_maps(tmp_path / "m.npz", ObjectMaps.from_sampled(raw), points=points, normals=points)
+    back = load_maps(tmp_path / "m.npz")
+    assert sorted(back) == ["contact", "direction", "normals", "part", "points"]
+    assert np.array_equal(back["part"], raw["part"].numpy()) and np.allclose(back["points"], points.numpy())

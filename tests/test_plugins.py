@@ -151,3 +151,46 @@ def test_registration_is_cheap():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "False"]
+
+
+def _simulator_plugin(name: str, *specs: tuple[str, int, str]):
+    """A plugin registering simulators ``(name, priority, why_unavailable or "")``."""
+    mod = types.ModuleType(name)
+
+    @hookimpl
+    def cmt_register_simulators(register):
+        for n, priority, why in specs:
+            register(SimulatorSpec(name=n, loader=lambda **kw: None, priority=priority,
+                                   available=lambda why=why: (not why, why)))
+
+    mod.cmt_register_simulators = cmt_register_simulators
+    return mod
+
+
+def test_choose_simulator_falls_back_with_a_note():
+    from cmt_core.errors import CmtError
+
+    reg = build_registry(autoload=False, builtins=False, plugins=[
+        _simulator_plugin("sims", ("physics", 10, "physics engine not installed"), ("geometric", 1, ""))])
+    spec, note = reg.choose_simulator()
+    assert spec.name == "geometric"
+    assert "'physics' (priority 10): physics engine not installed" in note
+    assert reg.choose_simulator("geometric") == (reg.simulator_spec("geometric"), "")
+    with pytest.raises(CmtError, match="'physics' is not available: physics engine not installed"):
+        reg.choose_simulator("physics")
+    with pytest.raises(UnknownSimulatorError):
+        reg.choose_simulator("nonexistent")
+
+
+def test_choose_simulator_prefers_the_highest_available_priority():
+    reg = build_registry(autoload=False, builtins=False, plugins=[
+        _simulator_plugin("sims", ("physics", 10, ""), ("geometric", 1, ""))])
+    assert reg.choose_simulator() == (reg.simulator_spec("physics"), "")
+
+
+def test_choose_simulator_without_simulators_says_why():
+    from cmt_core.errors import CmtError
+
+    reg = build_registry(autoload=False, builtins=False)
+    with pytest.raises(CmtError, match="no simulator is registered"):
+        reg.choose_simulator()

@@ -171,3 +171,35 @@ def test_part_centre_fit_bends_the_hand_towards_estimated_centres(name):
     lo, hi = hand.joint_limits
     assert ((fitted[:, 9:] >= lo - 1e-6) & (fitted[:, 9:] <= hi + 1e-6)).all()
     assert torch.equal(fit_part_centres(hand, start, state.part_centres, valid, steps=0), start)
+
+
+def test_build_targets_takes_object_maps_as_the_loose_maps():
+    from cmt_core.maps import ObjectMaps
+
+    hand = load_registered_hand("shadowhand")
+    cloud, _ = can()
+    _, _, maps = known_grasp("shadowhand")
+    whole, fres = build_targets(hand, cloud.points, cloud.normals, maps)
+    loose, _ = build_targets(hand, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction)
+    assert fres is not None
+    for field in ("contact", "part", "direction", "reliable", "part_centres", "part_valid"):
+        assert torch.equal(getattr(whole, field), getattr(loose, field)), field
+    with pytest.warns(UserWarning, match="contact map only"):
+        only, _ = build_targets(hand, cloud.points, cloud.normals, ObjectMaps(maps.contact, maps.part))
+    assert only.part is None
+    with pytest.raises(TypeError, match="inside the ObjectMaps"):
+        build_targets(hand, cloud.points, cloud.normals, maps, maps.part)
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_split_pose_6d_is_the_raw_pose(name):
+    hand = load_registered_hand(name)
+    pose = perturb(hand.make_pose(batch_size=3), hand, 0.3, 0.02, torch.Generator().manual_seed(0))
+    t, r6, q = hand.split_pose(pose, "6d")
+    assert r6.shape == (3, 6) and q.shape == (3, hand.num_joints)
+    assert torch.equal(torch.cat([t, r6, q], dim=-1), pose)
+    t2, rot, q2 = hand.split_pose(pose)
+    assert torch.equal(t2, t) and torch.equal(q2, q) and rot.shape == (3, 3, 3)
+    assert torch.allclose(rot @ rot.transpose(1, 2), torch.eye(3, dtype=rot.dtype).expand(3, 3, 3), atol=1e-5)
+    with pytest.raises(ValueError, match="rotation must be"):
+        hand.split_pose(pose, "quaternion")

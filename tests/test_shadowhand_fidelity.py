@@ -21,7 +21,8 @@ from cmt_core.hands.description import parse_urdf
 from cmt_core.hands.primitives import sample_primitive_surface
 from cmt_core.parts import DISTAL_PARTS
 
-REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
+REPO = Path(__file__).resolve().parents[1]
+REFERENCE = REPO.parent / "shared" / "reference"
 REAL_HAND = REFERENCE / "hands" / "shadow_hand"
 REAL_URDF = REAL_HAND / "shadow_hand_right.urdf"
 
@@ -77,9 +78,22 @@ def test_registration_is_cheap():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def _build_urdf_module():
+    """tools/shadowhand/build_urdf.py, the maintainer script that writes the plugin's URDFs."""
+    import importlib.util
+
+    name = "_cmt_shadowhand_build_urdf"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, REPO / "tools" / "shadowhand" / "build_urdf.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # dataclasses look their module up while the file runs
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
 @pytest.mark.parametrize("visuals", [False, True], ids=["collision", "visual"])
 def test_committed_urdfs_match_generator(tmp_path, visuals):
-    from cmt_plugins.hands.shadowhand import build_urdf
+    build_urdf = _build_urdf_module()
 
     committed = shadow.HERE / (build_urdf.VISUAL_URDF_NAME if visuals else build_urdf.URDF_NAME)
     fresh = build_urdf.write(tmp_path / "fresh.urdf", visuals=visuals).read_text()

@@ -20,7 +20,7 @@ from cmt_core import build_registry
 from cmt_core.errors import PluginError
 from cmt_core.sim import GraspResult, get_protocol, summarize, trial_rotations
 from cmt_core.sim.object_geometry import ObjectGeometry
-from cmt_core.sim.pinch import box_mesh, perturb_poses, pinch_grasp
+from cmt_core.testing.pinch import box_mesh, perturb_poses, pinch_grasp
 from cmt_core.sim.protocols import SIX_DIRECTIONS
 from cmt_core.sim.squeeze import PUSH_DISTANCE, squeeze_joints
 

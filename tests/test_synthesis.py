@@ -234,3 +234,65 @@ def test_cli_refuses_bad_input(tmp_path, hammer):
     big.export(tmp_path / "mm.stl")
     assert main(["synthesize", "--hand", hand, "--object", str(tmp_path / "mm.stl"), "--out", str(out), "--simulator", "none"]) == 1
     assert not out.exists(), "nothing is written on bad input"
+
+
+# ----------------------------------------------------------------------------- task-aware synthesis
+@pytest.fixture(scope="module")
+def hammer_file(hammer, tmp_path_factory):
+    """The hammer saved with its label sidecar, as a user would pass it."""
+    from cmt_core.data.user_meshes import load_user_object
+
+    path = tmp_path_factory.mktemp("hammer") / "hammer.ply"
+    hammer.save(path)
+    return load_user_object(path)
+
+
+def test_resolve_task_by_text_name_or_parts(hammer_file):
+    from cmt_core.data.tasks import tasks_for
+    from cmt_core.synthesis import resolve_task
+
+    task = next(t for t in tasks_for("hammer") if t.name == "hammer_nail")
+    for spelling in (task.texts[0], task.name, task.key, task):
+        choice = resolve_task(hammer_file, spelling)
+        assert choice.task == task and choice.parts == tuple(task.parts) and choice.approach == task.approach
+    assert resolve_task(hammer_file, task, approach="-z").approach == "-z"
+    assert resolve_task(hammer_file, parts=["head"]).parts == ("head",)
+    assert resolve_task(hammer_file).parts is None
+
+
+def test_resolve_task_refuses_what_the_object_lacks(hammer_file, hammer, tmp_path):
+    from cmt_core.data.tasks import UnknownTaskError
+    from cmt_core.data.user_meshes import load_user_object
+    from cmt_core.errors import MeshError
+    from cmt_core.synthesis import resolve_task
+
+    with pytest.raises(UnknownTaskError):
+        resolve_task(hammer_file, "fly a kite")
+    with pytest.raises(SynthesisError, match=r"no part\(s\) \['spout'\]"):
+        resolve_task(hammer_file, parts=["spout"])
+    with pytest.raises(SynthesisError, match="not both"):
+        resolve_task(hammer_file, "hammer_nail", parts=["grip"])
+    hammer.mesh.export(tmp_path / "bare.stl")  # no label sidecar
+    with pytest.raises(MeshError, match="no part labels"):
+        resolve_task(load_user_object(tmp_path / "bare.stl", category="hammer"), "hammer_nail")
+
+
+def test_synthesize_for_task_is_synthesis_on_the_task_region(hand, hammer_file):
+    """The function's grasp set holds what GraspSynthesis finds on the task's region."""
+    from cmt_core.objects.cloud import ObjectCloud
+    from cmt_core.synthesis import synthesize_for_task
+
+    cfg = SynthesisConfig(steps=10, restarts=3, max_rounds=1, region_points=1024)
+    cloud = ObjectCloud.from_mesh(hammer_file.load_mesh(), 512, seed=0)
+    gs = synthesize_for_task(hand, hammer_file, "hammer_nail", num=3, config=cfg, cloud=cloud, seed=1)
+    region = TaskRegion.from_labelled_mesh(hammer_file.labelled_mesh(), ["grip"], n=cfg.region_points, seed=0)
+    direct = GraspSynthesis(hand, cloud, region, cfg).run(3, seed=1)
+    assert gs.hand == hand.name and gs.object_mesh == str(hammer_file.path)
+    assert gs.task == "hold the hammer by the end of the handle to drive a nail"
+    assert gs.extra["task_parts"] == ["grip"]
+    assert gs.extra["synthesis"] == direct.summary() and gs.extra["synthesis"]["attempted"] == 3
+    assert len(gs.grasps) == direct.poses.shape[0]
+    if gs.grasps:
+        assert torch.allclose(gs.poses(hand), direct.poses.to(hand.dtype), atol=1e-5)
+    with pytest.raises(SynthesisError, match="at least 1"):
+        synthesize_for_task(hand, hammer_file, "hammer_nail", num=0)

@@ -154,7 +154,7 @@ def test_unknown_target_hand_lists_registered(pipe, mugs):
 
 
 def test_unknown_task_warns_but_runs(tiny_checkpoint, mugs):
-    from cmt_core.transfer.tasks import TaskMatcher
+    from cmt_core.transfer.task_match import TaskMatcher
 
     p = TransferPipeline(checkpoint=tiny_checkpoint, config=small_config())
     assert p.check_task("Hold the mug by its handle.").known  # catalogue text, any case
@@ -270,3 +270,31 @@ def test_cli_demo_unknown_hand(capsys, tmp_path):
     assert rc == 1
     err = capsys.readouterr().err
     assert "allegro" in err and "shadowhand" in err
+
+
+def test_maps_keep_one_type_from_sampling_to_the_result(pipe, mugs):
+    """Template maps, sampled maps and the result's maps are ObjectMaps; the sampled rows are
+    conditioned on the template grasps they name, and the numpy views match them."""
+    from cmt_core.maps import ObjectMaps
+    from cmt_core.objects.cloud import ObjectCloud
+
+    template_mesh, target_mesh = mugs
+    grasps = load_grasp_file(template_grasp_file("mano"))
+    tcloud = pipe.load_object(template_mesh, what="template")
+    target = pipe.load_object(target_mesh)
+    assert isinstance(tcloud, ObjectCloud)
+    tmaps = pipe.template_maps(grasps, tcloud)
+    assert isinstance(tmaps, ObjectMaps) and tmaps.batch_size == len(grasps.grasps) and tmaps.has_parts
+    indices = torch.arange(3) % tmaps.batch_size
+    sampled = pipe.sample_maps(tcloud, tmaps, target, DEMO_TASK, indices, torch.Generator().manual_seed(0))
+    assert isinstance(sampled, ObjectMaps) and sampled.batch_size == 3 and sampled.num_points == N
+    assert sampled.part.dtype == torch.long and torch.allclose(sampled.direction.norm(dim=-1), torch.ones(3, N), atol=1e-4)
+    as_dict = {k: tmaps[k] for k in ("contact", "part", "direction")}
+    again = pipe.sample_maps(tcloud, as_dict, target, DEMO_TASK, indices, torch.Generator().manual_seed(0))
+    assert torch.equal(again.part, sampled.part), "a dict of the three maps is accepted as before"
+
+    result = pipe.run(grasps, target_mesh, DEMO_TASK, template_object=template_mesh, num=3, align="none")
+    assert isinstance(result.target_maps, ObjectMaps) and isinstance(result.template_grasp_maps, ObjectMaps)
+    for name, array in result.maps.items():
+        assert np.array_equal(array, getattr(result.target_maps, name).numpy()), name
+    assert np.array_equal(result.template_maps["part"], tmaps.part.cpu().numpy())

@@ -107,10 +107,11 @@ def _template(ctx, cell):
     return gs
 
 
-def _recover(ctx, hand, cloud, contact, part=None, direction=None, *, use_filter=True):
+def _recover(ctx, hand, cloud, maps, *, use_filter=True):
+    """Grasps of ``hand`` from ``maps`` (an :class:`~cmt_core.maps.ObjectMaps`) on ``cloud``."""
     from ..recovery.from_maps import recover_from_maps
 
-    return recover_from_maps(hand, cloud.sdf("grid"), cloud.points, cloud.normals, contact, part, direction,
+    return recover_from_maps(hand, cloud.sdf("grid"), cloud.points, cloud.normals, maps,
                              config=ctx.recovery_config, use_filter=use_filter)
 
 
@@ -182,7 +183,7 @@ def run_analytical(ctx, cell) -> MethodOutput:
 def run_nn_transfer(ctx, cell) -> MethodOutput:
     from scipy.spatial import cKDTree
 
-    from ..maps import maps_from_hand
+    from ..maps import ObjectMaps, maps_from_hand
 
     thand = ctx.hand(cell.template_hand)  # loading (once per run) is not the method's time
     hand = ctx.hand(cell.hand)
@@ -203,11 +204,13 @@ def run_nn_transfer(ctx, cell) -> MethodOutput:
     part = tm.part[rows][:, nn].long()
     d = tm.direction[rows][:, nn].double() @ torch.as_tensor(L).T
     direction = torch.nn.functional.normalize(d, dim=-1).float()
-    rec = _recover(ctx, hand, target, contact, part, direction)
+    rec = _recover(ctx, hand, target, ObjectMaps(contact, part, direction))
     return MethodOutput(rec.poses.detach(), time.perf_counter() - t0, {"template_grasps": k})
 
 
 def run_ours_contact(ctx, cell) -> MethodOutput:
+    from ..maps import ObjectMaps
+
     pipe = ctx.pipeline(None)
     model = pipe.model  # loading the model, hands and text encoder is not the method's time
     hand = ctx.hand(cell.hand)
@@ -217,18 +220,19 @@ def run_ours_contact(ctx, cell) -> MethodOutput:
     gs = _template(ctx, cell)
     tcloud = pipe.load_object(cell.template_object, what="template")
     tmaps = pipe.template_maps(gs, tcloud)
-    k = tmaps["contact"].shape[0]
+    k = tmaps.batch_size
     idx = torch.arange(cell.grasps) % k
     text = model.encode_text([cell.task_text]) if model.config.ablation.use_text else None
     gen = torch.Generator(device=pipe.device).manual_seed(ctx.seed(cell))
     b = idx.numel()
+    cond = tmaps[idx]
     with torch.no_grad():
         got = model.sample(
-            tcloud.points.float()[None].expand(b, -1, -1), tmaps["contact"][idx], tmaps["part"][idx], tmaps["direction"][idx],
+            tcloud.points.float()[None].expand(b, -1, -1), cond.contact, cond.part, cond.direction,
             target.points.float().to(pipe.device)[None].expand(b, -1, -1), text_embedding=text, sampler=pipe.config.sampler,
             steps=pipe.config.steps, generator=gen, stop_after="contact",
         )
-    rec = _recover(ctx, hand, target, got["contact"].cpu())
+    rec = _recover(ctx, hand, target, ObjectMaps(got["contact"].cpu()))  # contact only
     return MethodOutput(rec.poses.detach().cpu(), time.perf_counter() - t0, {"template_grasps": k})
 
 

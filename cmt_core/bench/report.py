@@ -79,7 +79,8 @@ def build_tables(profile, opts, records: Sequence[dict]) -> list[tuple[str, T.Ta
         rows = [(LABELS[m], _is(table="real", hand=hand, method=m)) for m in METHODS]
         objs = sorted({r["cell"]["object"] for r in records if r["cell"]["table"] == "real" and r["cell"]["hand"] == hand})
         note = (f"objects: {', '.join(objs)}" if objs else
-                "no real objects: ../shared/reference/objects/ycb (or $CMT_YCB) is absent, or the profile covers none "
+                "no real objects: no YCB scans were named (--reference DIR or $CMT_REFERENCE_DIR, --ycb DIR or "
+                "$CMT_YCB) or found there, or the profile covers none "
                 "of its categories (mug, bowl, cup, bottle, hammer, knife, screwdriver, power drill)")
         out.append((f"real_{hand}", T.build_table(f"Real objects ({hand}): YCB scans, task-free metrics", rows, records,
                                                   T.REAL_COLUMNS, resamples=rs, seed=seed, note=note)))

@@ -41,9 +41,9 @@ from .profiles import TEMPLATE_HAND, BenchProfile
 RECORD_FORMAT = "cmt-bench-record/1"
 DATA_SIMULATOR = "geometry"  #: the data build's acceptance simulator (as the shipped dataset's)
 
-#: real YCB objects (../shared/reference/objects/ycb) per category, with the axis their
-#: longest extent is turned onto (the category's canonical long axis; None: left as
-#: scanned, z up). Objects are centred on their bounding-box centre.
+#: real YCB objects (``objects/ycb`` of the reference data, see :func:`ycb_root`) per
+#: category, with the axis their longest extent is turned onto (the category's canonical
+#: long axis; None: left as scanned, z up). Objects are centred on their bounding-box centre.
 YCB_OBJECTS: dict[str, tuple[tuple[str, str | None], ...]] = {
     "mug": (("025_mug", None),),
     "bowl": (("024_bowl", None),),
@@ -56,10 +56,27 @@ YCB_OBJECTS: dict[str, tuple[tuple[str, str | None], ...]] = {
 }
 
 
-def default_ycb_root() -> Path:
-    """``../shared/reference/objects/ycb`` next to the working directory, or ``$CMT_YCB``."""
-    env = os.environ.get("CMT_YCB", "").strip()
-    return Path(env) if env else Path.cwd().parent / "shared" / "reference" / "objects" / "ycb"
+#: environment variable naming the root of the third-party reference data (YCB in ``objects/ycb``)
+REFERENCE_ENV = "CMT_REFERENCE_DIR"
+#: environment variable naming the YCB folder itself
+YCB_ENV = "CMT_YCB"
+
+
+def ycb_root(ycb: str | Path | None = None, reference: str | Path | None = None) -> Path | None:
+    """The folder of the real YCB scans (``<id>/nontextured.stl``), or None when none is named.
+
+    First of: ``ycb``; ``reference/objects/ycb``; ``$CMT_YCB``; ``$CMT_REFERENCE_DIR/objects/ycb``.
+    With none of them the real-object tables stay empty.
+    """
+    if ycb is not None:
+        return Path(ycb)
+    if reference is not None:
+        return Path(reference) / "objects" / "ycb"
+    env = os.environ.get(YCB_ENV, "").strip()
+    if env:
+        return Path(env)
+    env = os.environ.get(REFERENCE_ENV, "").strip()
+    return Path(env) / "objects" / "ycb" if env else None
 
 
 # ----------------------------------------------------------------------------- cells
@@ -185,9 +202,13 @@ class BenchOptions:
     checkpoint: str | None = None  #: None: $CMT_CHECKPOINT or the shipped model
     ablations: Path | None = None  #: folder with one checkpoint sub-folder per ablation
     simulator: str | None = None  #: None: the best available
-    ycb: Path | None = None
+    ycb: Path | None = None  #: the YCB scans' folder (see :func:`ycb_root`)
     command: str = ""
     progress: bool = True
+    reference: Path | None = None  #: root of the reference data, YCB in ``objects/ycb`` (see :func:`ycb_root`)
+
+    def ycb_root(self) -> Path | None:
+        return ycb_root(self.ycb, self.reference)
 
     def ablation_checkpoint(self, name: str) -> Path | None:
         """The trained checkpoint of an ablation, or None ("not trained")."""
@@ -217,7 +238,7 @@ def plan_cells(profile: BenchProfile, opts: BenchOptions, data: BenchData) -> li
     """Every cell of the run, in a fixed order (table group, category, task, object, hand, method)."""
     cells: list[Cell] = []
     available = [a.name for a in ABLATIONS if not a.needs_training or opts.ablation_checkpoint(a.name) is not None]
-    ycb_root = opts.ycb if opts.ycb is not None else default_ycb_root()
+    ycb = opts.ycb_root()
     cross_hands = [h for h in profile.cross_hands if h != TEMPLATE_HAND]
     for cat in profile.categories:
         split = _split(cat)
@@ -247,9 +268,9 @@ def plan_cells(profile: BenchProfile, opts: BenchOptions, data: BenchData) -> li
                         for h2 in cross_hands:
                             for m in ("nn_transfer", "ours_contact", "ours"):
                                 cells.append(Cell("cross", m, h2, hand, **common, **obj))
-                if task is not None and task is b.tasks_of(cat)[0] and profile.real_objects > 0:
+                if task is not None and task is b.tasks_of(cat)[0] and profile.real_objects > 0 and ycb is not None:
                     for ycb_id, axis in YCB_OBJECTS.get(cat, ()):
-                        mesh = ycb_root / ycb_id / "nontextured.stl"
+                        mesh = ycb / ycb_id / "nontextured.stl"
                         if not mesh.is_file():
                             continue  # real objects absent: the table says so
                         obj = dict(object=ycb_id, source="ycb", mesh=str(mesh), cloud=None, gt_maps=None, long_axis=axis)
@@ -298,9 +319,7 @@ class BenchContext:
         self._pipes: dict = {}
         self._clouds: dict = {}
         self.recovery_config = RecoveryConfig(steps=profile.transfer.recovery_steps, restarts=profile.transfer.recovery_restarts)
-        from ..cli.simulators import choose_simulator
-
-        spec, note = choose_simulator(registry, opts.simulator)
+        spec, note = registry.choose_simulator(opts.simulator)
         self.simulator_name = spec.name
         self.simulator_note = note
         self._sim = None
@@ -559,10 +578,13 @@ def run_bench(profile: BenchProfile, opts: BenchOptions, *, shard: tuple[int, in
     torch.manual_seed(profile.seed)
     data = BenchData(opts.data, profile, registry, progress=opts.progress)
     cells = plan_cells(profile, opts, data)
-    ycb_root = opts.ycb if opts.ycb is not None else default_ycb_root()
-    if profile.real_objects > 0 and not Path(ycb_root).is_dir():
-        print(f"cmt bench: no YCB scans at {ycb_root} (the default is ../shared/reference/objects/ycb beside "
-              "the working directory; set $CMT_YCB or --ycb): the real-object tables stay empty", file=sys.stderr)
+    ycb = opts.ycb_root()
+    if profile.real_objects > 0 and ycb is None:
+        print(f"cmt bench: no reference data named (--reference DIR or ${REFERENCE_ENV}, or --ycb DIR or ${YCB_ENV}): "
+              "the real-object tables stay empty", file=sys.stderr)
+    elif profile.real_objects > 0 and not ycb.is_dir():
+        print(f"cmt bench: no YCB scans at {ycb} (from --ycb/--reference, ${YCB_ENV} or ${REFERENCE_ENV}): "
+              "the real-object tables stay empty", file=sys.stderr)
     mine = shard_cells(cells, shard)
     todo = [c for c in mine if not _record_ok(record_path(out, c))]
     ctx = BenchContext(profile, opts, registry)

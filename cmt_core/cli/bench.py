@@ -47,7 +47,10 @@ def register(sub) -> None:
     p.add_argument("--checkpoint", metavar="DIR", help="transfer model (default: $CMT_CHECKPOINT or the shipped one)")
     p.add_argument("--ablations", metavar="DIR", help="folder with one checkpoint sub-folder per ablation")
     p.add_argument("--simulator", metavar="NAME", help="simulator (default: the best available, see `cmt simulators`)")
-    p.add_argument("--ycb", metavar="DIR", help="real YCB objects (default ../shared/reference/objects/ycb or $CMT_YCB)")
+    p.add_argument("--reference", metavar="DIR",
+                   help="root of the real reference data, YCB scans in DIR/objects/ycb (default: $CMT_REFERENCE_DIR; "
+                        "none: no real-object tables)")
+    p.add_argument("--ycb", metavar="DIR", help="the YCB scans' folder itself (overrides --reference; default: $CMT_YCB)")
     p.add_argument("--limit", type=int, metavar="N", help="run at most N cells, then merge (a smoke run)")
     p.add_argument("--merge", action="store_true", help="only build the report from the records present")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1; shard across processes instead)")
@@ -67,7 +70,8 @@ def options_from_args(args):
     command = _reconstruct(args)
     opts = BenchOptions(out=out, hands=hands, data=Path(args.data) if args.data else out / "data", checkpoint=args.checkpoint,
                         ablations=Path(args.ablations) if args.ablations else None, simulator=args.simulator,
-                        ycb=Path(args.ycb) if args.ycb else None, command=command, progress=not args.no_progress)
+                        ycb=Path(args.ycb) if args.ycb else None, command=command, progress=not args.no_progress,
+                        reference=Path(args.reference) if args.reference else None)
     return profile, opts
 
 
@@ -75,7 +79,7 @@ def _reconstruct(args) -> str:
     parts = ["cmt", "bench", "--out", str(args.out), "--profile", args.profile]
     for flag, val in (("--hands", args.hands), ("--shard", args.shard), ("--data", args.data),
                       ("--checkpoint", args.checkpoint), ("--ablations", args.ablations), ("--simulator", args.simulator),
-                      ("--ycb", args.ycb), ("--limit", args.limit)):
+                      ("--reference", args.reference), ("--ycb", args.ycb), ("--limit", args.limit)):
         if val is None:
             continue
         parts += [flag, *(val if isinstance(val, (list, tuple)) else [str(val)])]

@@ -62,7 +62,6 @@ def run(args) -> int:
     from ..sim.parallel import EvaluationJob, evaluate_parallel
     from ..sim.protocols import get_protocol
     from ..sim.result import summarize
-    from .simulators import choose_simulator
 
     if args.workers < 1:
         raise CmtError("--workers must be at least 1")
@@ -71,7 +70,7 @@ def run(args) -> int:
     except ValueError as exc:
         raise CmtError(str(exc)) from exc
     registry = build_registry()
-    spec, note = choose_simulator(registry, args.simulator)
+    spec, note = registry.choose_simulator(args.simulator)
     if note:
         print(f"cmt evaluate: {note}", file=sys.stderr)
     grasp_set = load_grasp_file(args.grasps)

@@ -38,7 +38,7 @@ def run(args) -> int:
     from scipy.spatial import cKDTree
 
     from ..grasp_file import GraspSet, save_grasp_file
-    from ..maps import maps_from_hand
+    from ..maps import ObjectMaps, maps_from_hand
     from ..maps.io import load_maps
     from ..metrics import evaluate_grasps, grasp_ok
     from ..objects.cloud import ObjectCloud
@@ -56,20 +56,19 @@ def run(args) -> int:
         nrm = maps["normals"].astype(np.float32) if "normals" in maps else cloud.normals.cpu().numpy()[cKDTree(cloud.points.cpu().numpy()).query(pts)[1]]
     else:
         pts, nrm = cloud.points.cpu().numpy(), cloud.normals.cpu().numpy()
-    contact = torch.as_tensor(maps["contact"], dtype=torch.float32)
-    part = torch.as_tensor(maps["part"]).long() if "part" in maps else None
-    direction = torch.as_tensor(maps["direction"], dtype=torch.float32) if "direction" in maps else None
-    rows = contact.shape[0]
+    given = ObjectMaps(
+        torch.as_tensor(maps["contact"], dtype=torch.float32),
+        torch.as_tensor(maps["part"]).long() if "part" in maps else None,
+        torch.as_tensor(maps["direction"], dtype=torch.float32) if "direction" in maps else None,
+    )
+    rows = given.batch_size
     num = args.num or rows
-    idx = torch.arange(num) % rows
-    contact = contact[idx]
-    part = None if part is None else part[idx]
-    direction = None if direction is None else direction[idx]
+    given = given[torch.arange(num) % rows]
+    contact = given.contact
     config = RecoveryConfig(steps=args.steps, restarts=args.restarts, seed=args.seed, progress=not args.no_progress)
     sdf = cloud.sdf("grid")
     result = recover_from_maps(
-        hand, sdf, torch.as_tensor(pts), torch.as_tensor(nrm), contact, part, direction,
-        config=config, use_filter=not args.no_filter,
+        hand, sdf, torch.as_tensor(pts), torch.as_tensor(nrm), given, config=config, use_filter=not args.no_filter,
     )
     with torch.no_grad():
         state = hand.forward(result.poses)

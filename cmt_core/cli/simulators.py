@@ -48,37 +48,6 @@ def describe(registry) -> list[dict]:
     return rows
 
 
-def choose_simulator(registry, name: str | None):
-    """The simulator spec to use, and a note (or "") when the default fell back.
-
-    An explicit ``name`` that is unavailable is an error naming why; with no name, the
-    available simulator of highest priority, noting any better one that is unavailable.
-    """
-    from ..errors import CmtError
-
-    if name is not None:
-        spec = registry.simulator_spec(name)
-        ok, why = spec.available()
-        if not ok:
-            raise CmtError(f"simulator {name!r} is not available: {why}. See `cmt simulators`.")
-        return spec, ""
-    if not registry.simulator_names():
-        raise CmtError(
-            "no simulator is registered (is CMT_DISABLE_PLUGIN_AUTOLOAD set, or cmt's entry points not installed?)"
-        )
-    spec = registry.default_simulator()
-    better = [
-        (s, s.available()[1])
-        for s in (registry.simulator_spec(n) for n in registry.simulator_names())
-        if s.priority > spec.priority
-    ]
-    note = ""
-    if better:
-        skipped = "; ".join(f"{s.name!r} (priority {s.priority}): {why}" for s, why in better)
-        note = f"falling back to simulator {spec.name!r} (priority {spec.priority}) because {skipped}"
-    return spec, note
-
-
 def run(args) -> int:
     from ..plugins import build_registry
 

@@ -53,10 +53,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..data.user_meshes import load_user_object
-    from ..errors import MeshError
     from ..objects.cloud import ObjectCloud
     from ..plugins import build_registry
-    from ..synthesis import GraspSynthesis, SynthesisConfig, TaskRegion
+    from ..synthesis import SynthesisConfig, resolve_task, synthesize_for_task
     from ..synthesis.errors import SynthesisError
 
     import torch
@@ -74,82 +73,35 @@ def run(args) -> int:
     user = load_user_object(args.object, category=args.category, scale=args.scale)
     mesh = user.load_mesh()  # units checked here (MeshError names the scale to pass)
     obj = ObjectCloud.from_mesh(mesh, args.points, seed=0, source=str(user.path))
-    task = None
-    parts = None
-    approach = args.approach
-    if args.task or args.parts:
-        if not user.labelled:
-            raise MeshError(
-                f"{user.path} has no part labels, so a task or --parts cannot be used; add a label sidecar "
-                f"({user.path.with_suffix('.json').name}, see `cmt data build --help`) or drop --task/--parts "
-                "for task-free grasps"
-            )
-        present = {user.part_names[i] for i in set(user.face_labels.tolist())}
-        if args.task:
-            task = _find_task(args.task, user)
-            if not task.applies_to(present):
-                raise SynthesisError(
-                    f"task {task.key!r} touches parts {list(task.parts)} but {user.path.name} has only "
-                    f"{sorted(present)}; choose a task whose parts the object has"
-                )
-            parts = list(task.parts)
-            approach = approach or task.approach
-        else:
-            missing = [q for q in args.parts if q not in present]
-            if missing:
-                raise SynthesisError(f"{user.path.name} has no part(s) {missing}; its parts are {sorted(present)}")
-            parts = list(args.parts)
-    region = None
+    choice = resolve_task(user, args.task, parts=args.parts, approach=args.approach)
     cfg = SynthesisConfig(progress=not args.no_progress, protocol=args.protocol, trials=args.trials)
     changes = {k: v for k, v in (("steps", args.steps), ("restarts", args.restarts), ("max_rounds", args.rounds)) if v is not None}
     cfg = cfg.with_(**changes)
-    if parts is not None or approach is not None:
-        lm = user.labelled_mesh()
-        region = TaskRegion.from_labelled_mesh(lm, parts, approach=approach, n=cfg.region_points, seed=0)
     simulator = None
     if (args.simulator or "").lower() != "none":
         simulator = registry.load_simulator(args.simulator)
-    synth = GraspSynthesis(hand, obj, region, cfg, simulator=simulator)
-    result = synth.run(args.num, seed=args.seed)
-    summary = result.summary()
-    summary.update(hand=hand.name, object=str(user.path), task=None if task is None else task.key, parts=parts)
-    if result.poses.shape[0] == 0:
-        msg = (f"no grasp passed (yield {result.accepted}/{result.attempted}; rejected {summary['rejected']}); "
+    out = Path(args.out)
+    mesh_ref = os.path.relpath(user.path.resolve(), out.resolve().parent)
+    gs = synthesize_for_task(hand, user, choice.task, parts=None if choice.task else choice.parts,
+                             approach=choice.approach, num=args.num, config=cfg, simulator=simulator, cloud=obj,
+                             seed=args.seed, object_mesh=mesh_ref)
+    parts = gs.extra.get("task_parts")
+    summary = dict(gs.extra["synthesis"])
+    summary.update(hand=hand.name, object=str(user.path), task=None if choice.task is None else choice.task.key,
+                   parts=parts)
+    if not gs.grasps:
+        msg = (f"no grasp passed (yield {summary['accepted']}/{summary['attempted']}; rejected {summary['rejected']}); "
                f"{args.out} not written. Try more --steps, --restarts or --rounds.")
         if args.json:
             print_json(dict(summary, error=msg))
         print(f"cmt synthesize: {msg}", file=sys.stderr)
         return 1
-    out = Path(args.out)
     from ..grasp_file import save_grasp_file
 
-    mesh_ref = os.path.relpath(user.path.resolve(), out.resolve().parent)
-    gs = result.to_grasp_set(hand, object_mesh=mesh_ref, task=None if task is None else task.text)
-    gs.object_scale = args.scale
-    if parts is not None:
-        gs.extra["task_parts"] = parts
     save_grasp_file(gs, out)
     if args.json:
         print_json(dict(summary, out=str(out)))
     else:
-        print(f"{hand.name}: kept {summary['kept']} grasps, yield {result.accepted}/{result.attempted} "
-              f"= {result.yield_:.2f} ({summary['simulator'] or 'no simulator'}); rejected {summary['rejected']} -> {out}")
+        print(f"{hand.name}: kept {summary['kept']} grasps, yield {summary['accepted']}/{summary['attempted']} "
+              f"= {summary['yield']:.2f} ({summary['simulator'] or 'no simulator'}); rejected {summary['rejected']} -> {out}")
     return 0
-
-
-def _find_task(text: str, user):
-    """The task called ``text`` among the object's tasks (sidecar or its category's)."""
-    from ..data.tasks import UnknownTaskError, find_task
-
-    for t in user.tasks:
-        if text.strip().lower() in (t.name.lower(), t.key.lower(), *(x.strip().lower() for x in t.texts)):
-            return t
-    try:
-        return find_task(text, user.category)
-    except KeyError as exc:  # UnknownTaskError / UnknownCategoryError
-        if isinstance(exc, UnknownTaskError):
-            raise
-        raise UnknownTaskError(
-            f"no task {text!r} for category {user.category!r} (not a built-in category, and the label sidecar "
-            f"defines {[t.name for t in user.tasks] or 'no tasks'}); use --parts, or --category with a known category"
-        ) from exc

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Literal, Mapping, Sequence
 
 import torch
 from torch import Tensor
@@ -226,9 +226,18 @@ class HandModel(abc.ABC):
         )
 
     @staticmethod
-    def split_pose(pose: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """(B, 9 + D) → translation (B, 3), rotation matrix (B, 3, 3), joints (B, D)."""
-        return pose[:, 0:3], rot6d_to_matrix(pose[:, 3:9]), pose[:, ROOT_DIMS:]
+    def split_pose(pose: Tensor, rotation: Literal["matrix", "6d"] = "matrix") -> tuple[Tensor, Tensor, Tensor]:
+        """(B, 9 + D) → translation (B, 3), rotation, joints (B, D).
+
+        rotation: "matrix" gives the rotation matrix (B, 3, 3); "6d" the pose's own 6D
+        parameters (B, 6), as an optimiser moves them (``torch.cat`` of the three is the pose).
+        """
+        t, r6, q = pose[:, 0:3], pose[:, 3:ROOT_DIMS], pose[:, ROOT_DIMS:]
+        if rotation == "6d":
+            return t, r6, q
+        if rotation != "matrix":
+            raise ValueError(f"rotation must be 'matrix' or '6d', got {rotation!r}")
+        return t, rot6d_to_matrix(r6), q
 
     def root_transform(self, pose: Tensor) -> Tensor:
         """(B, 9 + D) → (B, 4, 4) homogeneous transform of the root link."""

@@ -32,6 +32,7 @@ from .part import part_centroids, part_map, part_one_hot
 __all__ = [
     "CONTACT_GAMMA",
     "CONTACT_SIGMA",
+    "MAP_NAMES",
     "ContactConfig",
     "ObjectMaps",
     "aligned_distance",
@@ -47,26 +48,93 @@ __all__ = [
 ]
 
 
+#: the three maps of DESIGN.md §4, in cascade order
+MAP_NAMES = ("contact", "part", "direction")
+
+
 @dataclass
 class ObjectMaps:
-    """The three maps of B grasps on one object of N points."""
+    """The maps of B grasps on one object of N points, object frame.
+
+    One type from end to end: maps computed from a hand (:func:`compute_maps`, with
+    ``distance`` and ``nearest``), maps sampled by the transfer model
+    (:meth:`from_sampled`: no ``distance``/``nearest``), then the robust filter, recovery and
+    the maps files. ``part`` and ``direction`` are None for contact-only maps.
+
+    ``maps[i]`` / ``maps[a:b]`` / ``maps[index_tensor]`` select grasps; ``maps["contact"]``
+    reads one map by name.
+    """
 
     contact: Tensor  #: (B, N) in [0, 1]
-    part: Tensor  #: (B, N) int64 canonical part ids
-    direction: Tensor  #: (B, N, 3) unit, object frame, towards the part centre
-    distance: Tensor  #: (B, N) aligned distance D, metres
-    nearest: Tensor  #: (B, N) int64 index of the hand point attaining D
+    part: Tensor | None = None  #: (B, N) int64 canonical part ids
+    direction: Tensor | None = None  #: (B, N, 3) unit, object frame, towards the part centre
+    distance: Tensor | None = None  #: (B, N) aligned distance D, metres (maps from a hand)
+    nearest: Tensor | None = None  #: (B, N) int64 index of the hand point attaining D (maps from a hand)
+
+    def __post_init__(self):
+        shape = tuple(self.contact.shape)
+        for name in ("part", "distance", "nearest"):
+            x = getattr(self, name)
+            if x is not None and tuple(x.shape) != shape:
+                raise ValueError(f"{name} map has shape {tuple(x.shape)}, the contact map {shape}")
+        if self.direction is not None and tuple(self.direction.shape) != (*shape, 3):
+            raise ValueError(f"direction map has shape {tuple(self.direction.shape)}, expected {(*shape, 3)}")
 
     @property
     def batch_size(self) -> int:
         return int(self.contact.shape[0])
 
-    def detach(self) -> "ObjectMaps":
-        return ObjectMaps(*(x.detach() for x in (self.contact, self.part, self.direction, self.distance, self.nearest)))
+    @property
+    def num_points(self) -> int:
+        return int(self.contact.shape[-1])
 
-    def __getitem__(self, index) -> "ObjectMaps":
-        """Select grasps, e.g. ``maps[0:1]`` (keeps the batch dimension for slices)."""
-        return ObjectMaps(*(x[index] for x in (self.contact, self.part, self.direction, self.distance, self.nearest)))
+    @property
+    def has_parts(self) -> bool:
+        """Both the part and the direction map are present (else: contact-only)."""
+        return self.part is not None and self.direction is not None
+
+    def _map(self, fn) -> "ObjectMaps":
+        return ObjectMaps(*(None if x is None else fn(x) for x in (self.contact, self.part, self.direction,
+                                                                    self.distance, self.nearest)))
+
+    def detach(self) -> "ObjectMaps":
+        return self._map(lambda x: x.detach())
+
+    def to(self, device) -> "ObjectMaps":
+        return self._map(lambda x: x.to(device))
+
+    def cpu(self) -> "ObjectMaps":
+        return self._map(lambda x: x.cpu())
+
+    def __getitem__(self, index):
+        """Select grasps, e.g. ``maps[0:1]`` (keeps the batch dimension for slices), or read
+        a map by name (``maps["contact"]``)."""
+        if isinstance(index, str):
+            if index not in MAP_NAMES + ("distance", "nearest"):
+                raise KeyError(index)
+            return getattr(self, index)
+        return self._map(lambda x: x[index])
+
+    @classmethod
+    def from_sampled(cls, maps) -> "ObjectMaps":
+        """From a mapping with ``contact`` and optionally ``part`` and ``direction`` (what
+        :meth:`~cmt_core.diffusion.CascadedTransferModel.sample` returns; other keys, such
+        as ``part_probs``, are ignored)."""
+        return cls(maps["contact"], maps.get("part"), maps.get("direction"))
+
+    @classmethod
+    def cat(cls, parts) -> "ObjectMaps":
+        """Concatenate along the batch; the maps present in the first are kept."""
+        parts = list(parts)
+        if not parts:
+            raise ValueError("no maps to concatenate")
+        fields = ("contact", "part", "direction", "distance", "nearest")
+        return cls(*(None if getattr(parts[0], f) is None else torch.cat([getattr(p, f) for p in parts])
+                     for f in fields))
+
+    def arrays(self) -> dict:
+        """NumPy arrays of the present maps among contact, part and direction (for files and plots)."""
+        return {m: getattr(self, m).detach().cpu().numpy() for m in MAP_NAMES if getattr(self, m) is not None}
 
 
 def compute_maps(

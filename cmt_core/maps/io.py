@@ -26,10 +26,18 @@ class MapsFileError(CmtError):
     """A maps file is missing, corrupt or inconsistent."""
 
 
-def save_maps(path: str | Path, maps: dict) -> Path:
-    """Write a maps ``.npz`` atomically."""
+def save_maps(path: str | Path, maps, **extra) -> Path:
+    """Write a maps ``.npz`` atomically.
+
+    maps: an :class:`~cmt_core.maps.ObjectMaps` (its contact, part and direction maps) or a
+    dict of arrays; ``extra``: more arrays (``points``, ``normals``, ...), written after them.
+    """
+    from . import ObjectMaps
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    maps = maps.arrays() if isinstance(maps, ObjectMaps) else dict(maps)
+    maps.update(extra)
     arrays = {k: (v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)) for k, v in maps.items() if v is not None}
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)

@@ -104,8 +104,9 @@ def close_fingers(
     Minimises Σ_fingers |gap_f − target_gap| + w·Σ_points ReLU(−sdf(point)) over the joints,
     gap_f the distance of finger f's distal part to the object (:func:`distal_gaps`).
     """
-    root = pose[:, :9].detach()
-    joints = pose[:, 9:].detach().clone().requires_grad_(True)
+    t, r6, q = hand.split_pose(pose, "6d")
+    root = torch.cat([t, r6], dim=-1).detach()
+    joints = q.detach().clone().requires_grad_(True)
     opt = torch.optim.Adam([joints], lr=lr)
     for _ in range(steps):
         opt.zero_grad(set_to_none=True)

@@ -154,7 +154,7 @@ class RecoveryEnergy:
         )
 
         lo, hi = hand.joint_limits
-        q = pose[:, 9:]
+        q = hand.split_pose(pose, "6d")[2]
         e_q = (torch.relu(q - hi) + torch.relu(lo - q)).pow(2).sum(-1)
 
         total = w.contact * e_cont + w.direction * e_dir + w.hand * (

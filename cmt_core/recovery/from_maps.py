@@ -1,7 +1,8 @@
 """From maps to grasps: robust filter, then recovery — whoever made the maps.
 
-The maps may come from a grasp of another hand, from the diffusion model, or from a user's
-own predictor. A missing part or direction map falls back to contact-only recovery.
+The maps (an :class:`~cmt_core.maps.ObjectMaps`) may come from a grasp of another hand, from
+the diffusion model, or from a user's own predictor. A missing part or direction map falls
+back to contact-only recovery.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import torch
 from torch import Tensor
 
 from ..hands.model import HandModel
+from ..maps import ObjectMaps
 from ..robust_filter import FilterConfig, FilterResult, robust_filter
 from .config import RecoveryConfig
 from .recover import GraspRecovery, RecoveryResult
@@ -22,7 +24,7 @@ def build_targets(
     hand: HandModel,
     points: Tensor,
     normals: Tensor,
-    contact: Tensor,
+    maps: ObjectMaps | Tensor,
     part: Tensor | None = None,
     direction: Tensor | None = None,
     *,
@@ -31,11 +33,13 @@ def build_targets(
 ) -> tuple[RecoveryTargets, FilterResult | None]:
     """Targets for ``hand`` from maps of B grasps on one object.
 
-    points, normals: (N, 3) or (B, N, 3); contact: (B, N); part: (B, N) int64 or None;
-    direction: (B, N, 3) or None. With both part and direction the robust filter marks the
-    reliable points and estimates part centres (on the hand's own parts: the labels are
-    first re-expressed for this hand, see :func:`remap_parts`).
+    points, normals: (N, 3) or (B, N, 3); maps: :class:`ObjectMaps` with contact (B, N) and
+    optionally part (B, N) int64 and direction (B, N, 3) — or the contact map (B, N) alone,
+    with ``part`` and ``direction`` given separately. With both part and direction the robust
+    filter marks the reliable points and estimates part centres (on the hand's own parts: the
+    labels are first re-expressed for this hand, see :func:`remap_parts`).
     """
+    contact, part, direction = _unpack(maps, part, direction)
     contact = _check_map("contact", contact, 2)
     b = contact.shape[0]
     kw = dict(dtype=hand.dtype, device=hand.device)
@@ -68,6 +72,15 @@ def build_targets(
     return RecoveryTargets(points, normals, contact, own, direction, reliable, centres, valid), result
 
 
+def _unpack(maps, part, direction):
+    """(contact, part, direction) of an :class:`ObjectMaps`, or of the loose tensors."""
+    if isinstance(maps, ObjectMaps):
+        if part is not None or direction is not None:
+            raise TypeError("pass the part and direction maps inside the ObjectMaps, not beside it")
+        return maps.contact, maps.part, maps.direction
+    return maps, part, direction
+
+
 def _check_map(name: str, x: Tensor, ndim: int) -> Tensor:
     x = torch.as_tensor(x)
     if x.ndim == ndim - 1:
@@ -84,7 +97,7 @@ def recover_from_maps(
     object_sdf,
     points: Tensor,
     normals: Tensor,
-    contact: Tensor,
+    maps: ObjectMaps | Tensor,
     part: Tensor | None = None,
     direction: Tensor | None = None,
     *,
@@ -95,6 +108,6 @@ def recover_from_maps(
 ) -> RecoveryResult:
     """Grasps (one per map row) of ``hand`` from maps on an object; see :func:`build_targets`."""
     targets, _ = build_targets(
-        hand, points, normals, contact, part, direction, use_filter=use_filter, filter_config=filter_config
+        hand, points, normals, maps, part, direction, use_filter=use_filter, filter_config=filter_config
     )
     return GraspRecovery(hand, config).recover(targets, object_sdf, init_poses=init_poses)

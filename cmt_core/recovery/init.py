@@ -75,7 +75,7 @@ def fit_part_centres(
     if steps <= 0 or not bool(weight.any()):
         return poses
     centres = torch.where(weight[..., None] > 0, centres, 0.0)  # invalid entries may hold anything
-    t, r, q = (x.detach().clone().requires_grad_(True) for x in (poses[:, :3], poses[:, 3:9], poses[:, 9:]))
+    t, r, q = (x.detach().clone().requires_grad_(True) for x in hand.split_pose(poses, "6d"))
     opt = pose_adam([{"params": [t], "lr": lr[0]}, {"params": [r], "lr": lr[1]}, {"params": [q], "lr": lr[2]}])
     for _ in range(steps):
         opt.zero_grad(set_to_none=True)

@@ -112,9 +112,7 @@ class GraspRecovery:
         index = _select_points(rep.contact, cfg.contact_points, g)
         energy = RecoveryEnergy(hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold, cfg.cull_sdf)
 
-        trans = start[:, 0:3].clone().requires_grad_(True)
-        rot = start[:, 3:9].clone().requires_grad_(True)
-        joints = start[:, 9:].clone().requires_grad_(True)
+        trans, rot, joints = (x.clone().requires_grad_(True) for x in hand.split_pose(start, "6d"))
         opt = pose_adam(
             [
                 {"params": [trans], "lr": cfg.lr_translation},

@@ -5,8 +5,9 @@
 - :mod:`.protocols`: ``lift`` (paper A.4) and ``six_directions`` (DexGraspNet), seeded;
 - :mod:`.squeeze`: the pre-grasp squeeze (5 mm selection, 2 mm push, one gradient step);
 - :mod:`.object_geometry`: mesh validation, distances, penetration and coverage;
-- :mod:`.parallel`: chunked and multi-process evaluation;
-- :mod:`.pinch`: reference box pinches for checking simulators.
+- :mod:`.parallel`: chunked and multi-process evaluation.
+
+Reference box pinches for checking a simulator are test helpers: :mod:`cmt_core.testing.pinch`.
 
 The backends are plugins: ``sapien`` (PhysX) and ``geometry`` (force closure), in
 ``cmt_plugins.simulators``.

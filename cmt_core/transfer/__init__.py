@@ -13,7 +13,7 @@ from .model_store import (
     resolve_device,
 )
 from .pipeline import STAGES, TransferError, TransferPipeline, TransferResult, summary_row, transfer
-from .tasks import TaskMatch, TaskMatcher, UnknownTaskWarning
+from .task_match import TaskMatch, TaskMatcher, UnknownTaskWarning
 
 __all__ = [
     "CHECKPOINT_ENV",

@@ -2,7 +2,7 @@
 
 Regenerate them (analytical synthesis on mug instance 0, accepted by the geometric simulator)::
 
-    python -m cmt_core.transfer.assets --build                 # `cmt synthesize` per hand, then copy
+    python -m cmt_core.transfer.assets --build                 # task-aware synthesis per hand, then copy
     python -m cmt_core.transfer.assets --from-dataset DIR      # copy from a `cmt data build` folder
     python -m cmt_core.transfer.assets --from-dataset shipped_work/hands --hands mano --task wrap_body
 
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -58,37 +59,63 @@ def copy_from_dataset(dataset: str | Path, hands=DEMO_HANDS, task: str = TASK_SL
 
 #: synthesis settings of --build: more restarts and rounds than the dataset profile, since
 #: a single accepted template grasp per hand is all the demo needs
-BUILD_ARGS = ("--num", "2", "--restarts", "32", "--rounds", "3", "--simulator", "geometry", "--seed", "0")
+BUILD_NUM = 2
+BUILD_RESTARTS = 32
+BUILD_ROUNDS = 3
+BUILD_SIMULATOR = "geometry"
+BUILD_SEED = 0
+BUILD_POINTS = 2048
 
 
-def build_templates(work: str | Path, hands=DEMO_HANDS) -> list[Path]:
-    """Synthesise the template grasps of ``hands`` on mug instance 0 and copy them in."""
-    from ..cli import main as cmt_main
+def build_source() -> str:
+    """The ``source`` note of a template made by :func:`build_templates`."""
+    return (f"python -m cmt_core.transfer.assets --build (synthesize_for_task: num {BUILD_NUM}, restarts "
+            f"{BUILD_RESTARTS}, rounds {BUILD_ROUNDS}, simulator {BUILD_SIMULATOR}, seed {BUILD_SEED})")
+
+
+def build_templates(work: str | Path, hands=DEMO_HANDS, *, dest: str | Path | None = None,
+                    config=None) -> list[Path]:
+    """Synthesise the template grasps of ``hands`` on mug instance 0 and copy them in.
+
+    Each hand's grasp file is written to ``work`` first, then copied into ``dest`` (default: the
+    shipped assets) with the object renamed to ``template_mug.ply``, which is saved there too.
+    config: a :class:`~cmt_core.synthesis.SynthesisConfig` (default: the ``BUILD_*`` settings).
+    """
     from ..data.categories import generate
     from ..data.tasks import tasks_for
+    from ..data.user_meshes import load_user_object
     from ..errors import CmtError
-    from ..grasp_file import atomic_write_text
+    from ..grasp_file import atomic_write_text, save_grasp_file
+    from ..plugins import build_registry
+    from ..synthesis import SynthesisConfig, synthesize_for_task
 
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
-    mesh = TEMPLATES_DIR / "template_mug.ply"  # shipped too: the templates' own object
-    TEMPLATES_DIR.mkdir(parents=True, exist_ok=True)
+    dest = TEMPLATES_DIR if dest is None else Path(dest)
+    mesh = dest / "template_mug.ply"  # shipped too: the templates' own object
+    dest.mkdir(parents=True, exist_ok=True)
     generate(CATEGORY, seed=0).save(mesh)
     task = next(t for t in tasks_for(CATEGORY) if t.name == TASK_SLUG)
-    TEMPLATES_DIR.mkdir(parents=True, exist_ok=True)
+    registry = build_registry()
+    simulator = registry.load_simulator(BUILD_SIMULATOR)
+    if config is None:
+        config = SynthesisConfig(progress=False).with_(restarts=BUILD_RESTARTS, max_rounds=BUILD_ROUNDS)
+    target = load_user_object(mesh)
     written = []
     for hand in hands:
         out = work / f"{CATEGORY}_{TASK_SLUG}_{hand}.json"
-        rc = cmt_main(["synthesize", "--hand", hand, "--object", str(mesh), "--task", task.text, *BUILD_ARGS,
-                       "--out", str(out), "--no-progress"])
-        if rc:
-            raise CmtError(f"synthesis of the {hand} template failed (exit {rc})")
+        model = registry.load_hand(hand)
+        gs = synthesize_for_task(model, target, task.text, num=BUILD_NUM, config=config, simulator=simulator,
+                                 points=BUILD_POINTS, seed=BUILD_SEED,
+                                 object_mesh=os.path.relpath(mesh.resolve(), out.resolve().parent))
+        if not gs.grasps:
+            raise CmtError(f"no {hand} template grasp was accepted (synthesis {gs.extra.get('synthesis')}); "
+                           "change BUILD_SEED or raise BUILD_RESTARTS / BUILD_ROUNDS")
+        save_grasp_file(gs, out)
         doc = json.loads(out.read_text(encoding="utf-8"))
-        if not doc.get("grasps"):
-            raise CmtError(f"no {hand} template grasp was accepted; rerun with another --seed")
         doc["object"] = {"mesh": "template_mug.ply", "scale": 1.0}
-        doc["source"] = "python -m cmt_core.transfer.assets --build (cmt synthesize " + " ".join(BUILD_ARGS) + ")"
-        dst = TEMPLATES_DIR / out.name
+        doc["source"] = build_source()
+        dst = dest / out.name
         atomic_write_text(dst, json.dumps(doc, indent=1) + "\n")
         written.append(dst)
     return written
@@ -105,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--work", default="cmt_templates_work", help="working folder for --build")
     args = p.parse_args(argv)
     if args.build:
+        import torch
+
+        torch.set_num_threads(1)  # small batches: one thread per process is fastest
         written = build_templates(args.work, args.hands)
     else:
         written = copy_from_dataset(args.from_dataset, args.hands, args.task)

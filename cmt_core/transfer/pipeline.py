@@ -49,11 +49,12 @@ from torch import Tensor
 
 from ..errors import CmtError, MeshError, UnknownHandError
 from ..grasp_file import GraspSet, load_grasp_file, save_grasp_file
+from ..maps import ObjectMaps
 from ..metrics import grasp_ok
 from ..objects.cloud import ObjectCloud
 from .config import MIN_TARGET_POINTS, TransferConfig
 from .model_store import load_transfer_model, resolve_device
-from .tasks import TaskMatch, TaskMatcher
+from .task_match import TaskMatch, TaskMatcher
 
 #: object clouds from files kept per pipeline (a template and a few targets)
 CLOUD_CACHE = 4
@@ -72,8 +73,9 @@ class TransferResult:
     poses: Tensor  #: (B, 9 + D) recovered grasps, target object frame
     metrics: list[dict]  #: B dicts: contact_error, contact_mass, penetration_mm, coverage, contact_parts, ok, ...
     target: ObjectCloud  #: the target's N points and normals (and mesh, when it has one)
-    maps: dict[str, np.ndarray]  #: sampled target maps: contact (B, N), part (B, N), direction (B, N, 3)
-    template_maps: dict[str, np.ndarray]  #: the template's maps (K, N...) and points (N, 3)
+    target_maps: ObjectMaps  #: sampled target maps (B, N ...), target frame, CPU
+    template_cloud: ObjectCloud  #: the template object's N points and normals
+    template_grasp_maps: ObjectMaps  #: the template grasps' maps (K, N ...), CPU
     task: str
     task_match: TaskMatch | None
     template_hand: str
@@ -88,6 +90,18 @@ class TransferResult:
     @property
     def num(self) -> int:
         return int(self.poses.shape[0])
+
+    @property
+    def maps(self) -> dict[str, np.ndarray]:
+        """NumPy arrays of the sampled target maps: contact (B, N), part (B, N), direction (B, N, 3)."""
+        return self.target_maps.arrays()
+
+    @property
+    def template_maps(self) -> dict[str, np.ndarray]:
+        """NumPy arrays of the template's points (N, 3), normals (N, 3) and maps (K, N ...)."""
+        cloud = self.template_cloud
+        return {"points": cloud.points.cpu().numpy(), "normals": cloud.normals.cpu().numpy(),
+                **self.template_grasp_maps.arrays()}
 
     def seconds_per_grasp(self, include_simulation: bool = False) -> float:
         total = sum(v for k, v in self.timings.items() if include_simulation or k != "simulation")
@@ -157,13 +171,10 @@ class TransferResult:
             mesh_ref = os.path.relpath(Path(self.target.source).resolve(), path.resolve().parent)
             scale = self.target.scale
         maps_path = self.maps_path(path)
-        arrays = dict(self.maps)
-        arrays["points"] = self.target.points.cpu().numpy()
-        arrays["normals"] = self.target.normals.cpu().numpy()
-        for k, v in self.template_maps.items():
-            arrays[f"template_{k}"] = v
-        arrays["template_indices"] = self.template_indices
-        save_maps(maps_path, arrays)
+        save_maps(maps_path, self.target_maps, points=self.target.points.cpu().numpy(),
+                  normals=self.target.normals.cpu().numpy(),
+                  **{f"template_{k}": v for k, v in self.template_maps.items()},
+                  template_indices=self.template_indices)
         gs = self.grasp_set(mesh_ref, scale)
         gs.extra["transfer"]["maps"] = maps_path.name
         save_grasp_file(gs, path)
@@ -316,7 +327,7 @@ class TransferPipeline:
             )
 
     def check_task(self, task: str) -> TaskMatch | None:
-        """Warn (:class:`~cmt_core.transfer.tasks.UnknownTaskWarning`) for a task the model
+        """Warn (:class:`~cmt_core.transfer.task_match.UnknownTaskWarning`) for a task the model
         was not trained on; ``None`` for a model that ignores the text."""
         if not self.model.config.ablation.use_text:
             return None
@@ -360,7 +371,7 @@ class TransferPipeline:
             self._aligned[key] = hit
         return alignment, hit[1]
 
-    def template_maps(self, grasps: GraspSet, cloud: ObjectCloud) -> dict[str, Tensor]:
+    def template_maps(self, grasps: GraspSet, cloud: ObjectCloud) -> ObjectMaps:
         """Maps of every grasp of ``grasps`` on ``cloud``: contact (K, N), part (K, N), direction (K, N, 3)."""
         from ..maps import maps_from_hand
 
@@ -377,28 +388,33 @@ class TransferPipeline:
                 f"{float(maps.contact.max()):.2f}); is the template object the one the grasps were made on?",
                 stacklevel=2,
             )
-        return {"contact": maps.contact.float(), "part": maps.part.long(), "direction": maps.direction.float()}
+        return ObjectMaps(maps.contact.float(), maps.part.long(), maps.direction.float())
 
-    def sample_maps(self, template_cloud: ObjectCloud, tmaps: dict[str, Tensor], target: ObjectCloud, task: str,
-                    indices: Tensor, generator: torch.Generator) -> dict[str, Tensor]:
-        """Target maps for each row of ``indices`` (template grasp per sample), in batches."""
+    def sample_maps(self, template_cloud: ObjectCloud, tmaps: ObjectMaps, target: ObjectCloud, task: str,
+                    indices: Tensor, generator: torch.Generator) -> ObjectMaps:
+        """Target maps for each row of ``indices`` (template grasp per sample), in batches.
+
+        tmaps: the template's maps (:meth:`template_maps`; a dict of the three also works).
+        """
         cfg = self.config
         model = self.model
+        if not isinstance(tmaps, ObjectMaps):
+            tmaps = ObjectMaps.from_sampled(tmaps)
         text = model.encode_text([task]) if model.config.ablation.use_text else None
-        out: dict[str, list[Tensor]] = {"contact": [], "part": [], "direction": []}
+        out: list[ObjectMaps] = []
         tp = template_cloud.points.float()
         ap = target.points.float()
         for start in range(0, indices.numel(), cfg.batch_size):
             idx = indices[start : start + cfg.batch_size].to(self.device)
             b = idx.numel()
+            cond = tmaps[idx]
             got = model.sample(
-                tp[None].expand(b, -1, -1), tmaps["contact"][idx], tmaps["part"][idx], tmaps["direction"][idx],
+                tp[None].expand(b, -1, -1), cond.contact, cond.part, cond.direction,
                 ap[None].expand(b, -1, -1), text_embedding=text, sampler=cfg.sampler, steps=cfg.steps, eta=cfg.eta,
                 generator=generator,
             )
-            for k in out:
-                out[k].append(got[k])
-        return {k: torch.cat(v) for k, v in out.items()}
+            out.append(ObjectMaps.from_sampled(got))
+        return ObjectMaps.cat(out)
 
     # ------------------------------------------------------------------ end to end
     def run(
@@ -458,7 +474,7 @@ class TransferPipeline:
             target_own = self.load_object(target_object, scale=target_scale, what="target")
             alignment, target = self.align_target(tcloud, target_own, align)
             tmaps = self.template_maps(grasps, tcloud)
-        k = tmaps["contact"].shape[0]
+        k = tmaps.batch_size
         indices = torch.arange(num) % k
         generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
         with _timed(timings, "sampling"):
@@ -466,8 +482,7 @@ class TransferPipeline:
 
         with _timed(timings, "filter"):
             targets, fres = build_targets(
-                target_hand, target.points, target.normals, sampled["contact"], sampled["part"], sampled["direction"],
-                use_filter=cfg.use_filter, filter_config=cfg.filter,
+                target_hand, target.points, target.normals, sampled, use_filter=cfg.use_filter, filter_config=cfg.filter,
             )
         rcfg = replace(cfg.recovery, progress=progress)
         with _timed(timings, "recovery"):  # includes the target's signed-distance grid (cached per cloud)
@@ -500,23 +515,22 @@ class TransferPipeline:
         }
         # back into the target's own frame: the poses, and the direction vectors of the maps
         poses = rec.poses.detach()
-        maps_out = {k2: v.detach().cpu().numpy() for k2, v in sampled.items()}
+        maps_out = sampled.detach().cpu()
         if not alignment.is_identity:
             from ..objects.align import transform_poses
 
             poses = transform_poses(poses, alignment.inverse)
-            maps_out["direction"] = (maps_out["direction"] @ alignment.matrix[:3, :3]).astype(maps_out["direction"].dtype)
+            if maps_out.direction is not None:
+                d = maps_out.direction.numpy()
+                maps_out = replace(maps_out, direction=torch.from_numpy((d @ alignment.matrix[:3, :3]).astype(d.dtype)))
         return TransferResult(
             hand=target_hand,
             poses=poses,
             metrics=metrics,
             target=target_own,
-            maps=maps_out,
-            template_maps={
-                "points": tcloud.points.cpu().numpy(),
-                "normals": tcloud.normals.cpu().numpy(),
-                **{k2: v.cpu().numpy() for k2, v in tmaps.items()},
-            },
+            target_maps=maps_out,
+            template_cloud=tcloud,
+            template_grasp_maps=tmaps.cpu(),
             task=task,
             task_match=match,
             template_hand=template_hand.name,
@@ -533,14 +547,14 @@ class TransferPipeline:
         from ..metrics import evaluate_grasps
 
         cfg = self.config
-        mass = sampled["contact"].float().mean(1).cpu()
+        mass = sampled.contact.float().mean(1).cpu()
         with torch.no_grad():
             state = hand.forward(rec.poses)
             got = maps_from_hand(hand, state, target.points, target.normals)
-            ref = sampled["contact"].to(got.contact)
+            ref = sampled.contact.to(got.contact)
             gm = evaluate_grasps(hand, state, target.points, sdf, contact=got.contact, reference_contact=ref)
         rows = gm.to_dicts()
-        in_contact = (sampled["contact"] >= cfg.filter.min_contact).sum(1).cpu()
+        in_contact = (sampled.contact >= cfg.filter.min_contact).sum(1).cpu()
         reliable = targets.reliable.sum(1).cpu() if targets.reliable is not None else in_contact
         for i, row in enumerate(rows):
             row["energy"] = float(rec.energy[i])
@@ -556,7 +570,6 @@ class TransferPipeline:
         return rows
 
     def _simulate(self, hand, poses, target: ObjectCloud, simulator, protocol, trials, workers, timings):
-        from ..cli.simulators import choose_simulator
         from ..sim.parallel import EvaluationJob, evaluate_parallel
 
         if target.mesh is None:
@@ -564,7 +577,7 @@ class TransferPipeline:
                 "simulation needs the target's mesh, and the target is a point cloud; run without --simulate "
                 "or pass a mesh"
             )
-        spec, note = choose_simulator(self.registry, simulator)
+        spec, note = self.registry.choose_simulator(simulator)
         if note:
             warnings.warn(note, stacklevel=3)
         job = EvaluationJob(hand=hand.name, simulator=spec.name, protocol=protocol, seed=self.config.seed, trials=trials)

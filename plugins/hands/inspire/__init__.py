@@ -1,7 +1,7 @@
 """The Inspire RH56 right hand: 6 actuated joints, 6 mimic joints, 16 canonical parts.
 
 Registration is cheap; :func:`_load` parses the URDF (``inspire_right.urdf``, written by
-``build_urdf.py``) and the description (``inspire.toml``) only when the hand is loaded.
+``tools/inspire/build_urdf.py``) and the description (``inspire.toml``) only when the hand is loaded.
 
 Part split. Each of the four fingers has two phalanges: a proximal one and an intermediate
 one that is a single rigid piece spanning what a human finger has as middle and distal
@@ -21,8 +21,9 @@ surface points, so the palm part's points and centre stay on the palm.
 
 Frames are the real hand's: root ``base``, in which x points out of the palm, z along the
 fingers and y from the little finger to the index finger. Fingertips are the fixed
-``<finger>_tip`` links, on the pads. ``build_urdf.py`` (tables, writes the URDF) and
-``fit_primitives.py`` (measures the real hand) are maintainer scripts, never imported here.
+``<finger>_tip`` links, on the pads. ``tools/inspire/build_urdf.py`` (tables, writes the URDF)
+and ``tools/inspire/fit_primitives.py`` (measures the real hand) are maintainer scripts in the
+checkout, not installed with the plugin.
 """
 
 from __future__ import annotations

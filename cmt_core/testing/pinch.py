@@ -39,7 +39,7 @@ from torch import Tensor
 
 from ..hands.model import ROOT_DIMS
 from ..rotations import matrix_to_rot6d
-from .protocols import rotation_taking
+from ..sim.protocols import rotation_taking
 
 THUMB_DISTAL, INDEX_DISTAL = 15, 3
 BOX_SAMPLES = 16  #: per edge of the grid of box surface points tested against the hand
@@ -191,7 +191,7 @@ def _close_until_contact(hand, pose: Tensor, half: Tensor, idx_a: Tensor, idx_b:
     """Close the finger joints (those that do not move the palm) until both pinching parts
     touch: Gauss–Newton steps on relu(gap_a) + relu(gap_b), stopping at 0.1 mm or when a
     step would make hand and box overlap more than ``CLOSE_DEPTH``."""
-    from .squeeze import finger_joint_mask
+    from ..sim.squeeze import finger_joint_mask
 
     fingers = finger_joint_mask(hand, pose).to(pose.dtype)
 

@@ -9,6 +9,8 @@ A plugin's own test module subclasses :class:`HandContractTests`::
 
 cmt's own suite runs the same class over every registered hand. Tests skip by capability
 (a hand without a URDF skips the URDF loader tests), never by name.
+
+:mod:`cmt_core.testing.pinch` builds reference box pinches for checking simulators.
 """
 
 from __future__ import annotations
@@ -18,9 +20,9 @@ import functools
 import pytest
 import torch
 
-from .hands.model import HandModel
-from .parts import NUM_PARTS
-from .plugins import build_registry
+from ..hands.model import HandModel
+from ..parts import NUM_PARTS
+from ..plugins import build_registry
 
 
 @functools.lru_cache(maxsize=None)
@@ -38,7 +40,7 @@ def random_joints(hand: HandModel, batch: int, generator: torch.Generator | None
 
 def random_pose(hand: HandModel, batch: int, seed: int = 0) -> torch.Tensor:
     """(B, 9 + D) random root rotation, small translation, joints within limits."""
-    from .rotations import random_rotation_matrix
+    from ..rotations import random_rotation_matrix
 
     g = torch.Generator().manual_seed(seed)
     rot = random_rotation_matrix(batch, generator=g, dtype=hand.dtype)
@@ -169,7 +171,7 @@ class HandContractTests:
 
     # ------------------------------------------------------------------ joints by name
     def test_joint_dict_round_trip_and_limits(self, hand):
-        from .errors import JointLimitError
+        from ..errors import JointLimitError
 
         values = hand.joints_to_dict(hand.open_joints)
         assert list(values) == hand.joint_names
@@ -206,7 +208,7 @@ class HandContractTests:
         if path is None:
             pytest.skip("hand has no URDF")
         sapien = pytest.importorskip("sapien")
-        from .hands.urdf_tools import collision_only_urdf
+        from ..hands.urdf_tools import collision_only_urdf
 
         scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
         loader = scene.create_urdf_loader()

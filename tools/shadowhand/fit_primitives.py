@@ -1,9 +1,9 @@
 """Maintenance tool: fit collision primitives to the ShadowHand's real link meshes.
 
-Not imported by the plugin. It was run once to size the primitives that
-:mod:`build_urdf` holds in its table; rerun it when the table's structure changes::
+Not installed with cmt. It was run once to size the primitives that ``build_urdf.py`` (beside
+it) holds in its table; rerun it when the table's structure changes::
 
-    python plugins/hands/shadowhand/fit_primitives.py /path/to/reference/hands/shadow_hand
+    python tools/shadowhand/fit_primitives.py /path/to/reference/hands/shadow_hand
 
 For every link whose real collision geometry is a mesh, it samples the mesh surface
 densely and optimises the centres and sizes of a fixed set of primitives (axis and kind
@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[3]))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the checkout, for cmt_core
 
 from cmt_core.hands.primitives import local_signed_distance  # noqa: E402
 

@@ -1,10 +1,10 @@
 """Maintainer tool: measure the real Inspire RH56 and fit this plugin's primitives to it.
 
-Not imported by the plugin. It reads the third-party reference hand (dex-urdf's
+Not installed with cmt. It reads the third-party reference hand (dex-urdf's
 ``inspire_hand_right.urdf`` and its meshes), which the project does not ship, and prints
-numbers to be written by hand into the tables of ``build_urdf.py``::
+numbers to be written by hand into the tables of ``build_urdf.py`` (beside it)::
 
-    python plugins/hands/inspire/fit_primitives.py ../shared/reference/hands/inspire_hand
+    python tools/inspire/fit_primitives.py ../shared/reference/hands/inspire_hand
 
 What it measures, all in the reference's link frames (metres):
 

@@ -1,9 +1,10 @@
 """Write ``inspire_right.urdf``: the project's own URDF of the Inspire RH56 right hand.
 
-Run it after editing a table below (the URDF is a committed artefact)::
+A maintainer tool, not installed with cmt. Run it from a checkout after editing a table
+below (the URDF, in ``plugins/hands/inspire/``, is a committed artefact)::
 
-    python plugins/hands/inspire/build_urdf.py          # rewrites inspire_right.urdf beside it
-    python plugins/hands/inspire/build_urdf.py --check  # exit 1 if the file is out of date
+    python tools/inspire/build_urdf.py          # rewrites plugins/hands/inspire/inspire_right.urdf
+    python tools/inspire/build_urdf.py --check  # exit 1 if the file is out of date
 
 Kinematics: the real hand's links, joints and frames. Root ``base``; ``hand_base_link``
 (the palm) hangs from it by a fixed rotation; six actuated joints (thumb yaw and pitch,
@@ -41,8 +42,9 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-OUTPUT = HERE / "inspire_right.urdf"
+#: the plugin folder the URDF is written to (this file is tools/inspire/build_urdf.py)
+PLUGIN_DIR = Path(__file__).resolve().parents[2] / "plugins" / "hands" / "inspire"
+OUTPUT = PLUGIN_DIR / "inspire_right.urdf"
 
 #: where the intermediate phalanx of a finger is cut into middle and distal halves, as a
 #: fraction of the distance from its joint to the tip end of the link
@@ -400,7 +402,7 @@ def main(argv=None) -> int:
     if args.check:
         current = args.output.read_text() if args.output.exists() else ""
         if current != text:
-            print(f"{args.output} is out of date: run python {Path(__file__).name}", file=sys.stderr)
+            print(f"{args.output} is out of date: run python tools/inspire/{Path(__file__).name}", file=sys.stderr)
             return 1
         return 0
     args.output.write_text(text)
