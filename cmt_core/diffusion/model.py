@@ -382,6 +382,7 @@ class CascadedTransferModel(nn.Module):
         generator: torch.Generator | None = None,
         allowed_parts: Tensor | None = None,
         stop_after: Literal["contact", "part", "direction"] = "direction",
+        progress: bool = False,
     ) -> dict[str, Tensor]:
         """Transfer the template's maps onto the target.
 
@@ -393,7 +394,8 @@ class CascadedTransferModel(nn.Module):
         ``generator``: a ``torch.Generator`` on the model's device; the same seed gives the
         same maps. ``allowed_parts``: (J,) or (B, J) bool, restricts the part argmax.
         ``stop_after``: skip the later stages ("contact" samples only the contact map;
-        the unified ablation always samples all maps at once).
+        the unified ablation always samples all maps at once). ``progress``: a bar over the
+        denoising steps on stderr (when it is a terminal).
 
         Returns ``contact`` (B, N) in [0, 1], ``part`` (B, N) int64, ``part_probs``
         (B, N, J), ``direction`` (B, N, 3) unit (only the maps sampled).
@@ -403,12 +405,15 @@ class CascadedTransferModel(nn.Module):
         try:
             return self._sample(
                 template_points, template_contact, template_part, template_direction, target_points,
-                text_embedding, texts, sampler, steps, eta, generator, allowed_parts, stop_after,
+                text_embedding, texts, sampler, steps, eta, generator, allowed_parts, stop_after, progress,
             )
         finally:
             self.train(was_training)
 
-    def _sample(self, tp, tc, tpart, td, ap, text_embedding, texts, sampler, steps, eta, generator, allowed_parts, stop_after):
+    def _sample(self, tp, tc, tpart, td, ap, text_embedding, texts, sampler, steps, eta, generator, allowed_parts,
+                stop_after, progress=False):
+        from ..progress import progress_bar
+
         dev = self.device
         tp, ap = tp.to(dev, torch.float32), ap.to(dev, torch.float32)
         if tp.dim() == 2:
@@ -430,6 +435,9 @@ class CascadedTransferModel(nn.Module):
         predicted: dict[str, Tensor] = {}
         out: dict[str, Tensor] = {}
         order = ("contact", "part", "direction")
+        stages = len(self.specs) if stop_after == "direction" else order.index(stop_after) + 1
+        n_steps = len(make_sampler(sampler, self.config.scheduler, steps, eta).timesteps)
+        bar = progress_bar(min(stages, len(self.specs)) * n_steps, "sample maps", "step", enabled=progress)
         for spec in self.specs:
             stage: TransferStage = self.stages[spec.name]  # type: ignore[assignment]
             h_e = stage.encode_template(geom_e, stage.template_inputs(tp, template))[-1]
@@ -444,6 +452,7 @@ class CascadedTransferModel(nn.Module):
                 cond = stage.condition(t_batch, text_cond)
                 out_t, _ = stage.denoise(geom_a, stage.target_inputs(conditions, z), h_e, cond)
                 z = scheduler.step(self._as_epsilon(out_t, z, t), t, z, generator=generator).prev_sample
+                bar.update()
             start = 0
             for m in spec.output_maps:
                 width = mapcodec.MAP_CHANNELS[m]
@@ -453,4 +462,5 @@ class CascadedTransferModel(nn.Module):
                 start += width
             if spec.name != "unified" and order.index(spec.name) >= order.index(stop_after):
                 break
+        bar.close()
         return out

@@ -391,7 +391,7 @@ class TransferPipeline:
         return ObjectMaps(maps.contact.float(), maps.part.long(), maps.direction.float())
 
     def sample_maps(self, template_cloud: ObjectCloud, tmaps: ObjectMaps, target: ObjectCloud, task: str,
-                    indices: Tensor, generator: torch.Generator) -> ObjectMaps:
+                    indices: Tensor, generator: torch.Generator, progress: bool = False) -> ObjectMaps:
         """Target maps for each row of ``indices`` (template grasp per sample), in batches.
 
         tmaps: the template's maps (:meth:`template_maps`; a dict of the three also works).
@@ -411,7 +411,7 @@ class TransferPipeline:
             got = model.sample(
                 tp[None].expand(b, -1, -1), cond.contact, cond.part, cond.direction,
                 ap[None].expand(b, -1, -1), text_embedding=text, sampler=cfg.sampler, steps=cfg.steps, eta=cfg.eta,
-                generator=generator,
+                generator=generator, progress=progress,
             )
             out.append(ObjectMaps.from_sampled(got))
         return ObjectMaps.cat(out)
@@ -478,7 +478,7 @@ class TransferPipeline:
         indices = torch.arange(num) % k
         generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
         with _timed(timings, "sampling"):
-            sampled = self.sample_maps(tcloud, tmaps, target, task, indices, generator)
+            sampled = self.sample_maps(tcloud, tmaps, target, task, indices, generator, progress=progress)
 
         with _timed(timings, "filter"):
             targets, fres = build_targets(
@@ -495,7 +495,8 @@ class TransferPipeline:
         sim_results = None
         sim_name = None
         if simulate:
-            sim_results, sim_name = self._simulate(target_hand, rec.poses, target, simulator, protocol, trials, workers, timings)
+            sim_results, sim_name = self._simulate(target_hand, rec.poses, target, simulator, protocol, trials, workers,
+                                                   timings, progress)
             for m, r in zip(metrics, sim_results):
                 m["sim_success"] = bool(r.success)
                 m["sim_trial_rate"] = float(r.success_rate)
@@ -569,7 +570,9 @@ class TransferPipeline:
                                  max_penetration_mm=cfg.max_penetration_mm, min_contact_parts=cfg.min_contact_parts)
         return rows
 
-    def _simulate(self, hand, poses, target: ObjectCloud, simulator, protocol, trials, workers, timings):
+    def _simulate(self, hand, poses, target: ObjectCloud, simulator, protocol, trials, workers, timings,
+                  progress: bool = False):
+        from ..progress import progress_bar
         from ..sim.parallel import EvaluationJob, evaluate_parallel
 
         if target.mesh is None:
@@ -582,8 +585,9 @@ class TransferPipeline:
             warnings.warn(note, stacklevel=3)
         job = EvaluationJob(hand=hand.name, simulator=spec.name, protocol=protocol, seed=self.config.seed, trials=trials)
         with _timed(timings, "simulation"):
-            results = evaluate_parallel(self.registry, job, poses.detach().cpu(), target.mesh, workers=workers,
-                                        hand=hand if workers <= 1 else None)
+            with progress_bar(poses.shape[0], f"simulate {spec.name}/{protocol}", "grasp", enabled=progress) as bar:
+                results = evaluate_parallel(self.registry, job, poses.detach().cpu(), target.mesh, workers=workers,
+                                            hand=hand if workers <= 1 else None, progress=bar.update)
         return results, spec.name
 
 

@@ -66,6 +66,9 @@ def convex_parts(geometry, settings: DecompositionSettings = DecompositionSettin
                 return [data[k] for k in sorted(data.files, key=lambda s: int(s[1:]))]
         except (OSError, ValueError, KeyError):
             pass  # a corrupt entry is recomputed below
+    from cmt_core.progress import note
+
+    note(f"convex decomposition of the object for the physics (coacd; once per object, then cached in {cache_dir()})")
     parts = _run_coacd(mesh, settings)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
