@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,6 +24,7 @@ import torch
 from torch import Tensor
 
 from .errors import GraspFileError
+from .io import atomic_write_text, file_mode  # noqa: F401  (also importable from here)
 from .rotations import matrix_to_quaternion, quaternion_to_matrix
 
 FORMAT_UNITS = "m"
@@ -198,29 +197,6 @@ def load_grasp_file(path: str | Path) -> GraspSet:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise GraspFileError(f"{path}: not valid JSON ({exc})") from exc
     return parse_grasp_dict(raw, path)
-
-
-def file_mode() -> int:
-    """Permission bits of a new regular file under the current umask (``mkstemp`` gives 0600)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write via a temporary file in the same folder and ``os.replace`` (never half-written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, file_mode())
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def save_grasp_file(grasps: GraspSet, path: str | Path) -> Path:

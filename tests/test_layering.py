@@ -96,3 +96,104 @@ def test_library_does_not_import_the_test_helpers():
     }
     offenders = {k: v for k, v in offenders.items() if v}
     assert not offenders, offenders
+
+
+# ----------------------------------------------------------------------------- the import graph
+def module_dependencies(source: str, name: str, is_package: bool, modules: set[str]) -> set[str]:
+    """The modules among ``modules`` that ``source`` (module ``name``) imports, at module level
+    or inside functions (every import statement counts, wherever it stands).
+
+    ``from P import y`` depends on ``P.y`` when that is a module, else on ``P``; the parent
+    packages that Python imports first are not counted (a module never imports *before* its
+    package), so ``from . import sibling`` is an edge to the sibling only.
+    """
+    base = name.split(".") if is_package else name.split(".")[:-1]
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                up = base[: len(base) - (node.level - 1)]
+                target = ".".join([*up, node.module] if node.module else up)
+            else:
+                target = node.module or ""
+            for alias in node.names:
+                sub = f"{target}.{alias.name}"
+                out.add(sub if sub in modules else target)
+    return {m for m in out if m in modules and m != name}
+
+
+def package_files() -> list[Path]:
+    """Every ``.py`` file of the package, the command line included."""
+    return sorted(PACKAGE_DIR.rglob("*.py"))
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module → the package modules it imports (see :func:`module_dependencies`)."""
+    files = {module_name(p): p for p in package_files()}
+    names = set(files)
+    return {
+        m: module_dependencies(p.read_text(encoding="utf-8"), m, p.name == "__init__.py", names)
+        for m, p in files.items()
+    }
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of ``graph`` as ``[a, b, ..., a]``, or None (iterative depth-first search)."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: finished
+    for root in sorted(graph):
+        if root in state:
+            continue
+        path = [root]
+        stack = [iter(sorted(graph[root]))]
+        state[root] = 1
+        while stack:
+            nxt = next(stack[-1], None)
+            if nxt is None:
+                state[path.pop()] = 2
+                stack.pop()
+            elif state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            elif nxt not in state:
+                state[nxt] = 1
+                path.append(nxt)
+                stack.append(iter(sorted(graph.get(nxt, ()))))
+    return None
+
+
+def test_dependency_scanner_counts_what_runs():
+    mods = {"cmt_core.bench", "cmt_core.bench.report", "cmt_core.bench.runner", "cmt_core.bench.tables", "cmt_core.io"}
+    src = "from . import tables as T\nfrom ..io import atomic_write_json\ndef f():\n    from .runner import merge\n"
+    got = module_dependencies(src, "cmt_core.bench.report", False, mods)
+    assert got == {"cmt_core.bench.tables", "cmt_core.io", "cmt_core.bench.runner"}
+    assert module_dependencies("from .runner import merge\n", "cmt_core.bench", True, mods) == {"cmt_core.bench.runner"}
+
+
+def test_cycle_finder_finds_cycles():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"a"}}) == ["a", "a"]
+
+
+def test_import_graph_has_no_cycle():
+    """No chain of imports, module-level or inside functions, leads from a cmt_core module
+    back to itself."""
+    graph = import_graph()
+    assert {"cmt_core.bench.runner", "cmt_core.bench.report", "cmt_core.io"} <= set(graph)
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+MAX_MODULE_LINES = 600
+
+
+def test_no_module_is_over_600_lines():
+    """One module, one job: none of the package's modules is longer than 600 lines."""
+    long = {}
+    for p in package_files():
+        with open(p, "rb") as fh:
+            n = sum(1 for _ in fh)
+        if n > MAX_MODULE_LINES:
+            long[str(p.relative_to(PACKAGE_DIR.parent))] = n
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (split them by responsibility): {long}"

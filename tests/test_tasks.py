@@ -112,3 +112,42 @@ def test_tasks_on_optional_parts_apply_only_where_present():
     assert with_button and without
     assert all(click.applies_to(p.present_parts()) for p in with_button)
     assert not any(click.applies_to(p.present_parts()) for p in without)
+
+
+# ----------------------------------------------------------------------------- the shipped table file
+def test_the_task_table_ships_as_a_data_file_and_reads_back_the_same(tmp_path):
+    import json
+    from importlib import resources
+
+    from cmt_core.data.tasks import TABLE_FORMAT, TASK_TABLE, load_task_table
+
+    doc = json.loads(resources.files("cmt_core.data").joinpath(TASK_TABLE).read_text(encoding="utf-8"))
+    assert doc["format"] == TABLE_FORMAT
+    copy = tmp_path / "tasks.json"
+    copy.write_text(json.dumps(doc))
+    assert load_task_table(copy) == TASKS
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.update(format="other"), "not a task table"),
+    (lambda d: d.update(categories=[]), "must map each category"),
+    (lambda d: d["categories"]["mug"][0].pop("texts"), r"mug\[0\]: a task has exactly the keys"),
+    (lambda d: d["categories"]["mug"][0].update(parts="handle"), r"mug\[0\]: 'parts' must be a non-empty list"),
+    (lambda d: d["categories"]["mug"][0].update(approach="up"), "approach 'up'"),
+    (lambda d: d["categories"]["mug"][0].update(name="Hold Handle"), "must be snake_case"),
+], ids=["format", "categories", "keys", "parts", "approach", "name"])
+def test_a_malformed_task_table_is_refused_naming_the_entry(tmp_path, change, message):
+    import json
+
+    from cmt_core.data.tasks import TABLE_FORMAT, load_task_table
+
+    doc = {"format": TABLE_FORMAT, "categories": {"mug": [
+        {"name": "hold_handle", "parts": ["handle"], "approach": None, "texts": ["hold the mug by its handle"]}]}}
+    change(doc)
+    path = tmp_path / "tasks.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(TaskDefinitionError, match=message):
+        load_task_table(path)
+    path.write_text("{not json")
+    with pytest.raises(TaskDefinitionError, match="not valid JSON"):
+        load_task_table(path)

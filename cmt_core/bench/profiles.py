@@ -3,7 +3,7 @@
 A profile fixes the categories (seen / unseen, paper A.4), the tasks and novel target
 instances per category, the grasps per (method, object) cell, the simulator trials, the
 settings of the analytical baseline and of the transfer (sampler and recovery), the
-ground-truth dataset it builds (:class:`~cmt_core.data.dataset.DatasetProfile`), and a time
+ground-truth dataset it builds (:class:`~cmt_core.data.profiles.DatasetProfile`), and a time
 budget the run is expected to stay within (seconds of one process, all cells).
 
 **Novel instances.** The shipped model is trained on target instances 1..3 of every seen
@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
 
-from ..data.dataset import DatasetProfile
+from ..data.profiles import DatasetProfile
 from ..synthesis.config import SynthesisConfig
 
 #: the template hand of the cross-embodiment table (and of the shipped model's data)

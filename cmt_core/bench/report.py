@@ -18,8 +18,9 @@ import shlex
 from pathlib import Path
 from typing import Sequence
 
-from ..grasp_file import atomic_write_text
+from ..io import atomic_write_json, atomic_write_text
 from . import tables as T
+from .environment import environment
 from .methods import ABLATIONS, LABELS, METHODS, train_command
 from .profiles import TEMPLATE_HAND
 
@@ -121,8 +122,6 @@ def plot_table(table: T.Table, path: Path, key: str = "lift_success", title: str
 
 
 def write_report(out: Path, profile, opts, records: Sequence[dict], cells, *, simulator_note=None, simulator_name=None) -> dict:
-    from .runner import environment
-
     out = Path(out)
     env = environment()
     tables = build_tables(profile, opts, records)
@@ -196,6 +195,5 @@ def write_report(out: Path, profile, opts, records: Sequence[dict], cells, *, si
         lines.append("")
     path = out / "report.md"
     atomic_write_text(path, "\n".join(lines))
-    atomic_write_text(out / "tables.json", json.dumps({"profile": profile.name, "environment": env, "tables": figs_json},
-                                                      indent=1) + "\n")
+    atomic_write_json(out / "tables.json", {"profile": profile.name, "environment": env, "tables": figs_json})
     return {"path": path, "complete": done == planned, "tables": figs_json}

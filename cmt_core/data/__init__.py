@@ -4,6 +4,9 @@
   as seeded generators of watertight, part-labelled meshes in metres.
 - :mod:`cmt_core.data.tasks` — 2–4 tasks per category, each the set of parts the hand may
   touch, with paraphrased task texts.
+- :mod:`cmt_core.data.dataset` — the training-set builder (``cmt data build``), with its
+  :mod:`~cmt_core.data.profiles`, folder :mod:`~cmt_core.data.layout`,
+  :mod:`~cmt_core.data.ground_truth` grasps and :mod:`~cmt_core.data.manifest`.
 
 Importing this package is cheap: the submodules (numpy, trimesh, manifold3d) load on first
 use, e.g. ``from cmt_core.data import generate`` or ``cmt_core.data.find_task(...)``.

@@ -30,19 +30,11 @@ Then ``manifest.json`` is rebuilt from every item record under the folder (sorte
 timestamps), so a folder filled by several shards or resumed runs gets the same manifest as
 one uninterrupted run; ``cmt data merge`` does only that step.
 
-Layout under ``DIR``::
+The folder's layout is :mod:`cmt_core.data.layout`; profiles are in
+:mod:`cmt_core.data.profiles`, the carrying and refining of grasps in
+:mod:`cmt_core.data.ground_truth`, the manifest in :mod:`cmt_core.data.manifest`.
 
-    dataset.json                          settings (a later build must match them)
-    objects/<cat>/<cat>_<seed>.ply|.json  labelled meshes
-    clouds/<cat>/<cat>_<seed>.npz
-    tasks/<cat>.json                      task names, parts, approach, texts
-    grasps/<cat>/<task>/<hand>/<object>.json
-    maps/<cat>/<task>/<hand>/<object>.npz
-    pairs/<cat>/<task>/<hand>/<target>_from_<template>_g<k>.npz   ← ``cmt train --data DIR/pairs``
-    items/<cat>__<task>__<hand>.json
-    manifest.json
-
-Every file is written atomically (temporary file in the same folder, then ``os.replace``);
+Every file is written atomically (:mod:`cmt_core.io`);
 an item's outputs that exist and validate are kept on a rerun (resume after interruption).
 Everything is deterministic given the settings: seeds derive from
 ``(seed, stage, category, task, hand, instance)`` by SHA-256.
@@ -50,210 +42,32 @@ Everything is deterministic given the settings: seeds derive from
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
-import tempfile
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
 
-from ..grasp_file import GraspSet, atomic_write_text, file_mode, load_grasp_file, save_grasp_file
-from ..synthesis import GraspSynthesis, SynthesisConfig, TaskRegion
+from ..grasp_file import GraspSet, save_grasp_file
+from ..io import atomic_write, atomic_write_json, atomic_write_text, parse_shard, stable_seed
+from ..synthesis import SynthesisConfig
 from ..synthesis.errors import DatasetError, SynthesisError
+from .ground_truth import carry_grasps, label_points, load_ground_truth, part_centroid, task_parts, task_synthesis
+from .layout import (FORMAT, PAIRING, TASK_FREE, DatasetLayout, Instance, WorkItem, json_ok, npz_ok, read_settings, relative,
+                     task_free_text)
+from .manifest import build_manifest, summary_lines, write_manifest
+from .profiles import PROFILES, DatasetProfile, get_profile, profile_from_dict
 
-FORMAT = "cmt-dataset/1"
-#: How an item's pairs are formed: every ordered pair of the versions of a template grasp
-#: (template instance + targets it was carried to); synthesised target grasps excluded.
-PAIRING = "all-ordered-carried/1"
-TASK_FREE = "any"  #: task slug of task-free grasps
-
-
-# ----------------------------------------------------------------------------- profiles
-@dataclass(frozen=True)
-class DatasetProfile:
-    """What a build covers and how hard it works on each grasp."""
-
-    name: str
-    categories: tuple[str, ...] | None  #: None: all 24 generated categories
-    targets: int  #: target instances per category (generator seeds 1..targets)
-    tasks: int | None  #: tasks per category (table order); None: all
-    grasps: int  #: template grasps per (category, task, hand)
-    num_points: int  #: N, points per cloud (paper: 2048)
-    synthesis: SynthesisConfig  #: template synthesis (and fallback target synthesis)
-    refine_steps: int  #: optimisation steps when carrying a grasp to a target
-    refine_copies: int  #: restarts per carried grasp
-    template_seed: int = 0  #: the fixed template instance of every category
-    #: Synthesise a fresh target grasp where no restart of a carried one is accepted. Such
-    #: a grasp is no transfer and never enters a pair, so profiles for training skip it.
-    fresh_fallback: bool = True
-
-    def describe(self) -> dict:
-        d = asdict(self)
-        d["synthesis"] = _config_dict(self.synthesis)
-        return d
-
-
-def _config_dict(cfg: SynthesisConfig) -> dict:
-    d = asdict(cfg)
-    d.pop("progress", None)
-    return d
-
-
-#: ``tiny``: seconds, for tests (2 categories × 2 instances × 1 task, N = 512; ~20 s for
-#: one hand without a simulator). ``default``: the set the shipped model is trained on: 24
-#: categories × 2 tasks = 48 work items per hand, 4 instances each (template + 3 targets), 3
-#: template grasps per task, N = 2048. ``benchmarks/bench_synthesis.py`` builds real default
-#: items and extrapolates: with MANO and the geometry simulator, one torch thread, on the
-#: shared 2-core development machine, 53-65 s per item → 0.8 h, ~90 MB and ~260 pairs per
-#: hand (1.4 h under heavier load); two hands fit the two-hour budget. The SAPIEN backend
-#: costs ~1.2 s per simulated grasp (5 trials) on top and, at the time of writing, accepts
-#: almost none of these grasps (0/24 MANO, 1/24 ShadowHand), so build with
-#: ``--simulator geometry`` until that is resolved. ``transfer``: the set the shipped model
-#: is trained on: 24 categories × 2 tasks, 12 targets, 3 template grasps found with more
-#: restarts (48 × up to 4 rounds), every carried grasp refined from 6 restarts and no fresh
-#: fallback synthesis (its grasps would not be paired); all ordered pairs of the versions of
-#: each grasp make ~4,000 ShadowHand pairs in about an hour on two shards (README).
-#: ``full``: clusters (shard it).
-PROFILES: dict[str, DatasetProfile] = {
-    "tiny": DatasetProfile(
-        name="tiny", categories=("cylinder_bottle", "hammer"), targets=1, tasks=1, grasps=2, num_points=512,
-        synthesis=SynthesisConfig(steps=80, restarts=8, max_rounds=1, trials=3, object_points=512, hand_points=128,
-                                  self_points=96, region_points=1024, grid_resolution=32),
-        refine_steps=40, refine_copies=2,
-    ),
-    "default": DatasetProfile(
-        name="default", categories=None, targets=3, tasks=2, grasps=3, num_points=2048,
-        synthesis=SynthesisConfig(steps=200, restarts=12, max_rounds=2, trials=5),
-        refine_steps=80, refine_copies=2,
-    ),
-    "transfer": DatasetProfile(
-        name="transfer", categories=None, targets=12, tasks=2, grasps=3, num_points=2048,
-        synthesis=SynthesisConfig(steps=200, restarts=48, max_rounds=4, trials=5),
-        refine_steps=100, refine_copies=6, fresh_fallback=False,
-    ),
-    "full": DatasetProfile(
-        name="full", categories=None, targets=20, tasks=None, grasps=16, num_points=2048,
-        synthesis=SynthesisConfig(steps=300, restarts=48, max_rounds=3),
-        refine_steps=150, refine_copies=4,
-    ),
-}
-
-
-def get_profile(name: str) -> DatasetProfile:
-    try:
-        return PROFILES[name]
-    except KeyError:
-        raise DatasetError(f"unknown dataset profile {name!r}; choose one of {', '.join(PROFILES)}") from None
-
-
-def parse_shard(text: str | None) -> tuple[int, int] | None:
-    """``"K/N"`` (K in 0..N−1) → (K, N); None → None."""
-    if text is None:
-        return None
-    try:
-        k, n = (int(x) for x in str(text).split("/"))
-    except ValueError:
-        raise DatasetError(f"--shard must look like K/N (e.g. 0/4), got {text!r}") from None
-    if n < 1 or not 0 <= k < n:
-        raise DatasetError(f"--shard {text}: need N ≥ 1 and 0 ≤ K < N (shards are numbered from 0)")
-    return k, n
-
-
-# ----------------------------------------------------------------------------- small helpers
-def stable_seed(*parts) -> int:
-    """A 31-bit seed from any printable parts (SHA-256; stable across runs and machines)."""
-    h = hashlib.sha256("\x1f".join(str(p) for p in parts).encode()).digest()
-    return int.from_bytes(h[:4], "little") & 0x7FFFFFFF
-
-
-def _atomic_npz(path: Path, **arrays) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, file_mode())
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _npz_ok(path: Path, shapes: dict[str, tuple | None]) -> bool:
-    """The file loads and holds ``shapes`` (None: any shape; −1 entries: any size)."""
-    if not path.is_file():
-        return False
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            for key, shape in shapes.items():
-                if key not in z:
-                    return False
-                if shape is not None:
-                    arr = z[key]
-                    if arr.ndim != len(shape) or any(s not in (-1, a) for s, a in zip(shape, arr.shape)):
-                        return False
-                    if arr.dtype.kind == "f" and not np.isfinite(arr).all():
-                        return False
-        return True
-    except Exception:
-        return False
-
-
-def _json_ok(path: Path) -> dict | None:
-    try:
-        return json.loads(path.read_text())
-    except Exception:
-        return None
-
-
-def _rel(path: Path, start: Path) -> str:
-    return os.path.relpath(path, start).replace(os.sep, "/")
-
-
-# ----------------------------------------------------------------------------- instances
-@dataclass
-class Instance:
-    """One object of the build: generated (category, seed) or a user mesh."""
-
-    category: str
-    name: str  #: file stem, unique within the category
-    seed: int | None  #: generator seed (None for user meshes)
-    labelled_fn: Callable  #: () → LabelledMesh
-    tasks_fn: Callable | None = None  #: () → tasks (user meshes); None: the category's tasks
-    _cache: dict = field(default_factory=dict)
-
-    def labelled(self):
-        if "lm" not in self._cache:
-            self._cache["lm"] = self.labelled_fn()
-        return self._cache["lm"]
-
-
-@dataclass(frozen=True)
-class WorkItem:
-    category: str
-    task: object | None  #: a Task, or None (task-free)
-    hand: str
-
-    @property
-    def task_slug(self) -> str:
-        return TASK_FREE if self.task is None else self.task.name
-
-    @property
-    def id(self) -> str:
-        return f"{self.category}/{self.task_slug}/{self.hand}"
-
-    @property
-    def file_stem(self) -> str:
-        return f"{self.category}__{self.task_slug}__{self.hand}"
+__all__ = (
+    "DatasetBuilder", "DatasetProfile", "Instance", "WorkItem", "PROFILES", "FORMAT", "PAIRING", "TASK_FREE",
+    "build_manifest", "get_profile", "merge", "parse_shard", "profile_from_dict", "read_settings", "stable_seed",
+    "summary_lines", "write_manifest",
+)
 
 
 # ----------------------------------------------------------------------------- the builder
-class DatasetBuilder:
+class DatasetBuilder(DatasetLayout):
     """Builds (or resumes) a dataset folder. See the module docstring for what it writes.
 
     ``hands``: registered hand names; ``registry``: a plugin registry (default: a fresh one);
@@ -261,6 +75,9 @@ class DatasetBuilder:
     grasps on the geometric filters alone; ``user_meshes``: a folder of user meshes to use
     instead of the generated categories (:mod:`cmt_core.data.user_meshes`).
     ``on_output(kind, path)`` is called after every file written (progress hooks, tests).
+
+    A subclass chooses other instances by overriding :meth:`instance_seeds` (the benchmark
+    takes novel targets) and records what it adds in :meth:`settings`.
     """
 
     def __init__(
@@ -280,7 +97,7 @@ class DatasetBuilder:
     ):
         from ..plugins import build_registry
 
-        self.out = Path(out)
+        super().__init__(out)
         self.profile = get_profile(profile) if isinstance(profile, str) else profile
         self.registry = registry if registry is not None else build_registry()
         self.hand_names = list(hands) or self.registry.hand_names()
@@ -299,6 +116,16 @@ class DatasetBuilder:
         self._clouds: dict = {}
         self.categories = self._resolve_categories(categories)
         self.instances = self._instances()
+
+    @classmethod
+    def from_folder(cls, out: str | Path, registry=None, **kw) -> "DatasetBuilder":
+        """The builder of an existing folder, with the settings of its ``dataset.json``
+        (``kw``: what a subclass adds, e.g. ``first_target_seed``)."""
+        settings = read_settings(out)
+        return cls(out, profile_from_dict(settings["profile"]), settings["hands"], seed=settings["seed"],
+                   registry=registry, simulator=None if settings["simulator"] == "default" else settings["simulator"],
+                   user_meshes=settings.get("user_meshes"), user_scale=settings.get("user_scale", 1.0),
+                   categories=settings["categories"] or None, progress=False, **kw)
 
     # ------------------------------------------------------------------ setup
     def _resolve_categories(self, categories) -> list[str]:
@@ -321,11 +148,15 @@ class DatasetBuilder:
             return out
         from .categories import generate
 
-        p = self.profile
         for cat in self.categories:
-            seeds = [p.template_seed] + [s for s in range(p.template_seed + 1, p.template_seed + 1 + p.targets)]
-            out[cat] = [Instance(cat, f"{cat}_{s:04d}", s, (lambda c=cat, s=s: generate(c, s))) for s in seeds]
+            out[cat] = [Instance(cat, f"{cat}_{s:04d}", s, (lambda c=cat, s=s: generate(c, s))) for s in self.instance_seeds()]
         return out
+
+    def instance_seeds(self) -> list[int]:
+        """Generator seeds of a generated category's instances, the template's first
+        (``template_seed``, then the next ``targets`` seeds)."""
+        p = self.profile
+        return [p.template_seed] + list(range(p.template_seed + 1, p.template_seed + 1 + p.targets))
 
     def settings(self) -> dict:
         return {
@@ -339,18 +170,20 @@ class DatasetBuilder:
             "user_scale": self.user_scale,
         }
 
-    def _check_settings(self) -> None:
-        path = self.out / "dataset.json"
+    def check_settings(self) -> None:
+        """Create the folder and its ``dataset.json``, or refuse a folder built with other settings."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        path = self.settings_path()
         mine = json.loads(json.dumps(self.settings()))  # as it reads back (tuples → lists)
         if path.is_file():
-            theirs = _json_ok(path)
+            theirs = json_ok(path)
             if theirs != mine:
                 raise DatasetError(
                     f"{self.out} was built with other settings ({path}); use a new folder, the same "
                     "--profile/--hands/--seed/--simulator, or delete the folder to rebuild"
                 )
         else:
-            atomic_write_text(path, json.dumps(mine, indent=1, sort_keys=True) + "\n")
+            atomic_write_json(path, mine, sort_keys=True)
 
     def tasks_of(self, category: str) -> list:
         """Tasks of ``category`` the build covers (``[None]``: task-free)."""
@@ -397,12 +230,6 @@ class DatasetBuilder:
             self.on_output(kind, path)
 
     # ------------------------------------------------------------------ objects and clouds
-    def object_path(self, inst: Instance) -> Path:
-        return self.out / "objects" / inst.category / f"{inst.name}.ply"
-
-    def cloud_path(self, inst: Instance) -> Path:
-        return self.out / "clouds" / inst.category / f"{inst.name}.npz"
-
     def ensure_object(self, inst: Instance) -> Path:
         from .categories.labelled import load_labelled
 
@@ -434,23 +261,23 @@ class DatasetBuilder:
         obj = ObjectCloud.from_mesh(lm.mesh, n, seed=0, source=str(self.object_path(inst)))
         path = self.cloud_path(inst)
         labels = None
-        if _npz_ok(path, {"points": (n, 3), "normals": (n, 3), "labels": (n,), "part_names": None}):
+        if npz_ok(path, {"points": (n, 3), "normals": (n, 3), "labels": (n,), "part_names": None}):
             with np.load(path, allow_pickle=False) as z:
                 if np.allclose(z["points"], obj.points.numpy(), atol=1e-6):
                     labels = z["labels"].astype(np.int64)
         if labels is None:
-            labels = _label_points(lm, obj.points.numpy())
-            _atomic_npz(path, points=obj.points.numpy().astype(np.float32), normals=obj.normals.numpy().astype(np.float32),
-                        labels=labels, part_names=np.asarray(lm.part_names, dtype=np.str_),
-                        category=np.asarray(inst.category), instance=np.asarray(inst.name))
+            labels = label_points(lm, obj.points.numpy())
+            _write_npz(path, points=obj.points.numpy().astype(np.float32), normals=obj.normals.numpy().astype(np.float32),
+                       labels=labels, part_names=np.asarray(lm.part_names, dtype=np.str_),
+                       category=np.asarray(inst.category), instance=np.asarray(inst.name))
             self._emit("cloud", path)
         self._clouds[key] = (obj, labels, tuple(lm.part_names))
         return self._clouds[key]
 
     def write_tasks(self, category: str) -> Path:
-        path = self.out / "tasks" / f"{category}.json"
+        path = self.tasks_path(category)
         tasks = [
-            {"name": TASK_FREE, "parts": None, "approach": None, "texts": [_task_free_text(category)]} if t is None else
+            {"name": TASK_FREE, "parts": None, "approach": None, "texts": [task_free_text(category)]} if t is None else
             {"name": t.name, "parts": list(t.parts), "approach": t.approach, "texts": list(t.texts)}
             for t in self.tasks_of(category)
         ]
@@ -461,41 +288,14 @@ class DatasetBuilder:
         return path
 
     # ------------------------------------------------------------------ grasps
-    def _synth(self, item: WorkItem, inst: Instance, cfg: SynthesisConfig) -> GraspSynthesis:
-        hand = self.hand(item.hand)
+    def synthesis(self, item: WorkItem, inst: Instance, cfg: SynthesisConfig):
+        """A :class:`~cmt_core.synthesis.GraspSynthesis` of the item's hand and task on ``inst``."""
         obj, _, _ = self.ensure_cloud(inst)
-        lm = inst.labelled()
-        parts = None if item.task is None else list(item.task.parts)
-        approach = None if item.task is None else item.task.approach
-        region = TaskRegion.from_labelled_mesh(lm, parts, approach=approach, n=cfg.region_points, seed=0)
-        return GraspSynthesis(hand, obj, region, cfg, simulator=self.simulator())
-
-    def grasp_path(self, item: WorkItem, inst: Instance) -> Path:
-        return self.out / "grasps" / item.category / item.task_slug / item.hand / f"{inst.name}.json"
-
-    def maps_path(self, item: WorkItem, inst: Instance) -> Path:
-        return self.out / "maps" / item.category / item.task_slug / item.hand / f"{inst.name}.npz"
-
-    def pair_path(self, item: WorkItem, template: Instance, target: Instance, k: int) -> Path:
-        """``pairs/<cat>/<task>/<hand>/<target>_from_<template>_g<k>.npz``."""
-        return (self.out / "pairs" / item.category / item.task_slug / item.hand
-                / f"{target.name}_from_{template.name}_g{k}.npz")
-
-    def _load_grasps(self, path: Path, hand) -> GraspSet | None:
-        if not path.is_file():
-            return None
-        try:
-            gs = load_grasp_file(path)
-            gs.poses(hand)  # joints by name, within limits
-            if "synthesis" not in gs.extra:
-                return None
-            return gs
-        except Exception:
-            return None
+        return task_synthesis(self.hand(item.hand), obj, inst.labelled(), item.task, cfg, simulator=self.simulator())
 
     def _save_grasps(self, path: Path, hand, poses, metrics, inst: Instance, item: WorkItem, summary: dict, extra: dict | None = None) -> GraspSet:
         gs = GraspSet.from_poses(
-            hand, poses if len(poses) else torch.zeros(0, hand.pose_dim), object_mesh=_rel(self.object_path(inst), path.parent),
+            hand, poses if len(poses) else torch.zeros(0, hand.pose_dim), object_mesh=relative(self.object_path(inst), path.parent),
             task=None if item.task is None else item.task.text, metrics=metrics if len(poses) else None,
         )
         gs.extra["synthesis"] = summary
@@ -508,61 +308,37 @@ class DatasetBuilder:
         return gs
 
     def template_grasps(self, item: WorkItem, inst: Instance) -> GraspSet:
+        """The template's grasps for the item (synthesised once, then read back)."""
         hand = self.hand(item.hand)
         path = self.grasp_path(item, inst)
-        gs = self._load_grasps(path, hand)
+        gs = load_ground_truth(path, hand)
         if gs is not None:
             return gs
-        synth = self._synth(item, inst, self.profile.synthesis)
+        synth = self.synthesis(item, inst, self.profile.synthesis)
         res = synth.run(self.profile.grasps, seed=stable_seed(self.seed, "template", item.id, inst.name))
         return self._save_grasps(path, hand, res.poses, res.metrics, inst, item, res.summary(), {"role": "template"})
 
     def target_grasps(self, item: WorkItem, template: Instance, inst: Instance, tgs: GraspSet) -> GraspSet:
-        """Ground truth on a target: carried template grasps, refined; fresh where none passed."""
+        """Ground truth on a target: carried template grasps, refined; fresh where none passed
+        (:func:`~cmt_core.data.ground_truth.carry_grasps`)."""
         hand = self.hand(item.hand)
         path = self.grasp_path(item, inst)
-        gs = self._load_grasps(path, hand)
+        gs = load_ground_truth(path, hand)
         if gs is not None:
             return gs
         p = self.profile
-        k = len(tgs.grasps)
-        if k == 0:
-            return self._save_grasps(path, hand, [], [], inst, item, {"attempted": 0, "accepted": 0, "yield": 0.0},
-                                     {"role": "target", "template": template.name})
-        synth = self._synth(item, inst, p.synthesis)
-        template_poses = tgs.poses(hand)
-        shift = _region_shift(self._synth_region_centroid(item, template), self._synth_region_centroid(item, inst))
-        carried = template_poses.clone()
-        carried[:, 0:3] = carried[:, 0:3] + torch.as_tensor(shift, dtype=carried.dtype)
-        seed = stable_seed(self.seed, "target", item.id, inst.name)
-        best, metrics, res = synth.refine(carried, copies=p.refine_copies, steps=p.refine_steps, seed=seed)
-        attempted, accepted = res.attempted, res.accepted
-        rejected = {f"refine_{r}": n for r, n in res.rejected.items()}
-        missing = [j for j in range(k) if best[j] is None]
-        if missing and p.fresh_fallback:
-            fresh = synth.run(len(missing), seed=seed + 1)
-            attempted += fresh.attempted
-            accepted += fresh.accepted
-            rejected.update({f"fresh_{r}": n for r, n in fresh.rejected.items()})
-            for j, pose, m in zip(missing, fresh.poses, fresh.metrics):
-                best[j], metrics[j] = pose, m
-        rows = [j for j in range(k) if best[j] is not None]
-        poses = torch.stack([best[j] for j in rows]) if rows else []
-        mets = [dict(metrics[j], template_grasp=j) for j in rows]
-        summary = {"attempted": attempted, "accepted": accepted, "yield": round(accepted / attempted, 4) if attempted else 0.0,
-                   "carried": sum(1 for m in mets if m.get("source") == "carried"),
-                   "synthesised": sum(1 for m in mets if m.get("source") == "synthesised"),
-                   "rejected": dict(sorted(rejected.items())), "simulator": res.simulator}
-        return self._save_grasps(path, hand, poses, mets, inst, item, summary, {"role": "target", "template": template.name})
-
-    def _synth_region_centroid(self, item: WorkItem, inst: Instance) -> np.ndarray:
-        lm = inst.labelled()
-        parts = None if item.task is None else list(item.task.parts)
-        pts, labels = lm.sample_points(2048, seed=0)
-        if parts is not None:
-            ids = [lm.part_names.index(p) for p in parts if p in lm.part_names]
-            pts = pts[np.isin(labels, ids)]
-        return pts.mean(0) if len(pts) else np.zeros(3)
+        extra = {"role": "target", "template": template.name}
+        if len(tgs.grasps) == 0:
+            return self._save_grasps(path, hand, [], [], inst, item, {"attempted": 0, "accepted": 0, "yield": 0.0}, extra)
+        parts = task_parts(item.task)
+        shift = (np.asarray(part_centroid(inst.labelled(), parts), dtype=np.float64)
+                 - np.asarray(part_centroid(template.labelled(), parts), dtype=np.float64))
+        poses, mets, summary = carry_grasps(
+            self.synthesis(item, inst, p.synthesis), tgs.poses(hand), shift, refine_steps=p.refine_steps,
+            refine_copies=p.refine_copies, fresh_fallback=p.fresh_fallback,
+            seed=stable_seed(self.seed, "target", item.id, inst.name),
+        )
+        return self._save_grasps(path, hand, poses, mets, inst, item, summary, extra)
 
     # ------------------------------------------------------------------ maps and pairs
     def ensure_maps(self, item: WorkItem, inst: Instance, gs: GraspSet) -> dict[str, np.ndarray]:
@@ -573,7 +349,7 @@ class DatasetBuilder:
         k = len(gs.grasps)
         path = self.maps_path(item, inst)
         shapes = {"contact": (k, n), "part": (k, n), "direction": (k, n, 3)}
-        if _npz_ok(path, shapes):
+        if npz_ok(path, shapes):
             with np.load(path, allow_pickle=False) as z:
                 return {key: z[key] for key in shapes}
         obj, _, _ = self.ensure_cloud(inst)
@@ -587,7 +363,7 @@ class DatasetBuilder:
         else:
             out = {"contact": np.zeros((0, n), np.float32), "part": np.zeros((0, n), np.int64),
                    "direction": np.zeros((0, n, 3), np.float32)}
-        _atomic_npz(path, **out)
+        _write_npz(path, **out)
         self._emit("maps", path)
         return out
 
@@ -601,27 +377,17 @@ class DatasetBuilder:
         n = self.profile.num_points
         shapes = {key: ((n, 3) if key.endswith(("points", "direction")) else (n,)) for key in ARRAY_KEYS}
         shapes["task_text"] = None
-        if _npz_ok(path, shapes):
+        if npz_ok(path, shapes):
             return path
         tcloud, _, _ = self.ensure_cloud(template)
         acloud, _, _ = self.ensure_cloud(target)
-        texts = [_task_free_text(item.category)] if item.task is None else list(item.task.texts)
+        texts = [task_free_text(item.category)] if item.task is None else list(item.task.texts)
         sample = make_map_pair(
             tcloud.points.numpy(), tmaps["contact"][t_row], tmaps["part"][t_row], tmaps["direction"][t_row],
             acloud.points.numpy(), amaps["contact"][a_row], amaps["part"][a_row], amaps["direction"][a_row],
             texts[0], target_object=f"{target.category}/{target.name}",
         )
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        os.fchmod(fd, file_mode())
-        os.close(fd)
-        try:
-            write_map_pair(tmp, sample, texts, template_object=f"{template.category}/{template.name}")
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        write_map_pair(path, sample, texts, template_object=f"{template.category}/{template.name}")
         self._emit("pair", path)
         return path
 
@@ -641,14 +407,11 @@ class DatasetBuilder:
                     if a == b:
                         continue
                     path = self.ensure_pair(item, t_inst, t_maps, t_row, a_inst, a_maps, a_row, k)
-                    records.append({"file": _rel(path, self.out), "template": t_inst.name, "target": a_inst.name,
+                    records.append({"file": self.rel(path), "template": t_inst.name, "target": a_inst.name,
                                     "template_grasp": k, "source": "carried"})
         return records
 
     # ------------------------------------------------------------------ one work item
-    def item_path(self, item: WorkItem) -> Path:
-        return self.out / "items" / f"{item.file_stem}.json"
-
     def run_item(self, item: WorkItem) -> dict:
         insts = self.instances[item.category]
         template, targets = insts[0], insts[1:]
@@ -669,8 +432,8 @@ class DatasetBuilder:
                 record["skipped"] = f"template synthesis impossible: {exc}"
             if tgs is not None:
                 tmaps = self.ensure_maps(item, template, tgs)
-                record["template"] = {"object": template.name, "grasps": _rel(self.grasp_path(item, template), self.out),
-                                      "maps": _rel(self.maps_path(item, template), self.out),
+                record["template"] = {"object": template.name, "grasps": self.rel(self.grasp_path(item, template)),
+                                      "maps": self.rel(self.maps_path(item, template)),
                                       "kept": len(tgs.grasps), "synthesis": tgs.extra["synthesis"]}
                 versions = {k: [(template, tmaps, k)] for k in range(len(tgs.grasps))}
                 for inst in targets:
@@ -686,7 +449,7 @@ class DatasetBuilder:
                         record["targets"].append(entry)
                         continue
                     amaps = self.ensure_maps(item, inst, ags)
-                    entry.update(grasps=_rel(self.grasp_path(item, inst), self.out), maps=_rel(self.maps_path(item, inst), self.out),
+                    entry.update(grasps=self.rel(self.grasp_path(item, inst)), maps=self.rel(self.maps_path(item, inst)),
                                  kept=len(ags.grasps), synthesis=ags.extra["synthesis"])
                     record["targets"].append(entry)
                     for row, g in enumerate(ags.grasps):
@@ -697,12 +460,13 @@ class DatasetBuilder:
                         else:
                             record["excluded"].append({"target": inst.name, "template_grasp": k, "source": source})
                 record["pairs"] = self.ensure_pairs(item, versions)
-        atomic_write_text(self.item_path(item), json.dumps(record, indent=1, sort_keys=True) + "\n")
+        atomic_write_json(self.item_path(item), record, sort_keys=True)
         self._emit("item", self.item_path(item))
         return record
 
-    def _item_done(self, item: WorkItem) -> bool:
-        rec = _json_ok(self.item_path(item))
+    def item_done(self, item: WorkItem) -> bool:
+        """The item's record is there, of the current pairing, and every file it lists exists."""
+        rec = json_ok(self.item_path(item))
         if rec is None or rec.get("id") != item.id or rec.get("pairing") != PAIRING:
             return False  # a record of older pairing is redone (its grasps and maps are kept)
         files = [p["file"] for p in rec.get("pairs", [])]
@@ -716,8 +480,7 @@ class DatasetBuilder:
     def build(self, shard: tuple[int, int] | None = None, limit: int | None = None) -> dict:
         """Process the plan (every N-th item for ``shard=(K, N)``; at most ``limit`` items
         that needed work), then rebuild and return the manifest."""
-        self.out.mkdir(parents=True, exist_ok=True)
-        self._check_settings()
+        self.check_settings()
         plan = self.plan()
         mine = [it for i, it in enumerate(plan) if shard is None or i % shard[1] == shard[0]]
         bar = None
@@ -729,7 +492,7 @@ class DatasetBuilder:
         for item in mine:
             if bar is not None:
                 bar.set_postfix_str(item.id)
-            if not self._item_done(item):
+            if not self.item_done(item):
                 if limit is not None and done >= limit:
                     break
                 self.run_item(item)
@@ -741,150 +504,15 @@ class DatasetBuilder:
         return write_manifest(self.out, [it.id for it in plan])
 
 
-# ----------------------------------------------------------------------------- manifest
-def build_manifest(out: str | Path, expected: Iterable[str] | None = None) -> dict:
-    """The manifest of a folder, from its item records alone (deterministic)."""
-    out = Path(out)
-    settings = _json_ok(out / "dataset.json")
-    if settings is None:
-        raise DatasetError(f"{out} is not a dataset folder (no readable dataset.json); build it with `cmt data build`")
-    records = []
-    for p in sorted((out / "items").glob("*.json")):
-        rec = _json_ok(p)
-        if rec is None:
-            raise DatasetError(f"{p} is not valid JSON; delete it and rerun `cmt data build` to redo that item")
-        records.append(rec)
-    records.sort(key=lambda r: r["id"])
-    ids = [r["id"] for r in records]
-    expected = sorted(expected) if expected is not None else None
-    per_cat: dict[str, int] = {}
-    per_task: dict[str, int] = {}
-    per_hand: dict[str, int] = {}
-    sources: dict[str, int] = {}
-    excluded = 0
-    syn = {"template": [0, 0], "target": [0, 0]}
-    objects = set()
-    for r in records:
-        n = len(r.get("pairs", []))
-        per_cat[r["category"]] = per_cat.get(r["category"], 0) + n
-        key = f"{r['category']}/{r['task']}"
-        per_task[key] = per_task.get(key, 0) + n
-        per_hand[r["hand"]] = per_hand.get(r["hand"], 0) + n
-        for pr in r.get("pairs", []):
-            sources[pr["source"]] = sources.get(pr["source"], 0) + 1
-        excluded += len(r.get("excluded", []))
-        if "template" in r:
-            objects.add(f"{r['category']}/{r['template']['object']}")
-            s = r["template"]["synthesis"]
-            syn["template"][0] += s.get("attempted", 0)
-            syn["template"][1] += s.get("accepted", 0)
-        for t in r.get("targets", []):
-            objects.add(f"{r['category']}/{t['object']}")
-            if "synthesis" in t:
-                syn["target"][0] += t["synthesis"].get("attempted", 0)
-                syn["target"][1] += t["synthesis"].get("accepted", 0)
-    manifest = {
-        "format": FORMAT,
-        "settings": settings,
-        "pairs_dir": "pairs",
-        "complete": None if expected is None else set(expected) <= set(ids),
-        "missing": None if expected is None else [i for i in expected if i not in set(ids)],
-        "counts": {
-            "items": len(records),
-            "objects": len(objects),
-            "pairs": sum(per_cat.values()),
-            "template_grasps": sum(r.get("template", {}).get("kept", 0) for r in records),
-            "target_grasps": sum(t.get("kept", 0) for r in records for t in r.get("targets", [])),
-            "pairs_by_source": dict(sorted(sources.items())),
-            "target_grasps_not_paired": excluded,
-            "pairs_per_category": dict(sorted(per_cat.items())),
-            "pairs_per_task": dict(sorted(per_task.items())),
-            "pairs_per_hand": dict(sorted(per_hand.items())),
-            "skipped": sorted([r["id"] for r in records if "skipped" in r]),
-        },
-        "synthesis_yield": {
-            k: {"attempted": a, "accepted": b, "yield": round(b / a, 4) if a else None} for k, (a, b) in syn.items()
-        },
-        "items": records,
-    }
-    return manifest
-
-
-def write_manifest(out: str | Path, expected: Iterable[str] | None = None) -> dict:
-    """Rebuild ``manifest.json`` from the item records (``expected``: the planned item ids)."""
-    out = Path(out)
-    manifest = build_manifest(out, expected)
-    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True) + "\n")
-    return manifest
-
-
 def merge(out: str | Path, registry=None) -> dict:
     """Rebuild ``manifest.json`` from the item records of every shard (``cmt data merge``).
 
     The expected items are re-planned from ``dataset.json``, so a missing shard shows in
     ``missing``."""
-    out = Path(out)
-    settings = _json_ok(out / "dataset.json")
-    if settings is None:
-        raise DatasetError(f"{out} is not a dataset folder (no readable dataset.json)")
-    prof = settings["profile"]
-    profile = DatasetProfile(
-        name=prof["name"], categories=tuple(prof["categories"]) if prof["categories"] else None, targets=prof["targets"],
-        tasks=prof["tasks"], grasps=prof["grasps"], num_points=prof["num_points"],
-        synthesis=_synthesis_from_dict(prof["synthesis"]), refine_steps=prof["refine_steps"],
-        refine_copies=prof["refine_copies"], template_seed=prof["template_seed"],
-        fresh_fallback=prof.get("fresh_fallback", True),
-    )
-    builder = DatasetBuilder(out, profile, settings["hands"], seed=settings["seed"], registry=registry,
-                             simulator=None if settings["simulator"] == "default" else settings["simulator"],
-                             user_meshes=settings["user_meshes"], user_scale=settings.get("user_scale", 1.0),
-                             categories=settings["categories"] or None, progress=False)
-    return write_manifest(out, [it.id for it in builder.plan()])
+    builder = DatasetBuilder.from_folder(out, registry=registry)
+    return write_manifest(builder.out, [it.id for it in builder.plan()])
 
 
-def _synthesis_from_dict(d: dict) -> SynthesisConfig:
-    from ..synthesis.config import AcceptanceConfig, AnnealingConfig, SynthesisWeights
-
-    d = dict(d)
-    d["weights"] = SynthesisWeights(**d["weights"])
-    d["annealing"] = AnnealingConfig(**d["annealing"])
-    d["acceptance"] = AcceptanceConfig(**d["acceptance"])
-    return SynthesisConfig(**d)
-
-
-def summary_lines(manifest: dict) -> list[str]:
-    """Human-readable summary of a manifest (what ``cmt data build`` prints)."""
-    c = manifest["counts"]
-    lines = [
-        f"items {c['items']}  objects {c['objects']}  template grasps {c['template_grasps']}  "
-        f"target grasps {c['target_grasps']}  pairs {c['pairs']} {c['pairs_by_source']}",
-    ]
-    for key in ("template", "target"):
-        y = manifest["synthesis_yield"][key]
-        lines.append(f"synthesis yield ({key}): {y['accepted']}/{y['attempted']} = {y['yield']}")
-    lines.append("pairs per category: " + ", ".join(f"{k} {v}" for k, v in c["pairs_per_category"].items()))
-    lines.append("pairs per task: " + ", ".join(f"{k} {v}" for k, v in c["pairs_per_task"].items()))
-    lines.append("pairs per hand: " + ", ".join(f"{k} {v}" for k, v in c["pairs_per_hand"].items()))
-    if c["skipped"]:
-        lines.append("skipped items: " + ", ".join(c["skipped"]))
-    if manifest.get("missing"):
-        lines.append(f"not built yet ({len(manifest['missing'])}): " + ", ".join(manifest["missing"][:10]) +
-                     (" ..." if len(manifest["missing"]) > 10 else ""))
-    return lines
-
-
-# ----------------------------------------------------------------------------- geometry helpers
-def _label_points(lm, points: np.ndarray) -> np.ndarray:
-    """(N, 3) points on the mesh → (N,) label of the closest face."""
-    import trimesh
-
-    _, _, tri = trimesh.proximity.closest_point(lm.mesh, points)
-    return np.asarray(lm.face_labels)[np.asarray(tri)].astype(np.int64)
-
-
-def _region_shift(template_centroid: np.ndarray, target_centroid: np.ndarray) -> np.ndarray:
-    return np.asarray(target_centroid, dtype=np.float64) - np.asarray(template_centroid, dtype=np.float64)
-
-
-def _task_free_text(category: str) -> str:
-    return f"grasp the {category.replace('_', ' ')}"
+def _write_npz(path: Path, **arrays: np.ndarray) -> None:
+    """An uncompressed ``.npz`` of ``arrays``, written atomically."""
+    atomic_write(path, lambda fh: np.savez(fh, **arrays))

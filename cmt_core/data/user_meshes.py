@@ -40,7 +40,8 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import MeshError
-from ..objects.cloud import MAX_EXTENT_M, MESH_SUFFIXES, empty_geometry_error
+from ..objects.cloud import MAX_EXTENT_M, MESH_SUFFIXES
+from ..objects.readers import empty_geometry_error
 from .tasks import Task
 
 LABEL_FORMAT = "cmt-labelled-mesh/1"

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -30,7 +28,7 @@ from typing import Any, Mapping
 import torch
 
 from ..errors import CheckpointError
-from ..grasp_file import file_mode
+from ..io import atomic_directory, atomic_write, atomic_write_bytes
 from .config import ModelConfig
 from .model import CascadedTransferModel
 from .text import TextEncoderLike
@@ -42,15 +40,6 @@ CONFIG = "config.json"
 STATE = "training_state.pt"
 LATEST = "latest"
 MAKE_ONE = "train one with `cmt train --data DIR --out OUT`"
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def _sha256(path: Path) -> str:
@@ -74,46 +63,27 @@ def save_checkpoint(
 
     An existing checkpoint at ``directory`` is replaced only once the new one is complete.
     """
-    from safetensors.torch import save_file
+    from safetensors.torch import save
 
     directory = Path(directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    tmp = directory.with_name(f".{directory.name}.{os.getpid()}.tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
     state = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
-    weights = tmp / WEIGHTS
-    part = weights.with_name(weights.name + ".part")
-    save_file(state, str(part), metadata={"format": FORMAT, "step": str(step)})
-    os.chmod(part, file_mode())  # safetensors creates the file owner-only
-    os.replace(weights.with_name(weights.name + ".part"), weights)
-    meta = {
-        "format": FORMAT,
-        "version": VERSION,
-        "step": int(step),
-        "model": model.config.to_dict(),
-        "train": dict(train_config or {}),
-        "weights_sha256": _sha256(weights),
-    }
-    _write_atomic(tmp / CONFIG, json.dumps(meta, indent=2).encode("utf-8"))
-    if optimizer is not None or extra_state:
-        blob: dict[str, Any] = {"step": int(step)}
-        if optimizer is not None:
-            blob["optimizer"] = optimizer.state_dict()
-        blob.update(extra_state or {})
-        part = tmp / (STATE + ".part")
-        torch.save(blob, part)
-        os.replace(part, tmp / STATE)
-    old = None
-    if directory.exists():
-        old = directory.with_name(f".{directory.name}.{os.getpid()}.old")
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(directory, old)
-    os.replace(tmp, directory)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    with atomic_directory(directory) as tmp:
+        weights = atomic_write_bytes(tmp / WEIGHTS, save(state, metadata={"format": FORMAT, "step": str(step)}))
+        meta = {
+            "format": FORMAT,
+            "version": VERSION,
+            "step": int(step),
+            "model": model.config.to_dict(),
+            "train": dict(train_config or {}),
+            "weights_sha256": _sha256(weights),
+        }
+        atomic_write_bytes(tmp / CONFIG, json.dumps(meta, indent=2).encode("utf-8"), fsync=True)
+        if optimizer is not None or extra_state:
+            blob: dict[str, Any] = {"step": int(step)}
+            if optimizer is not None:
+                blob["optimizer"] = optimizer.state_dict()
+            blob.update(extra_state or {})
+            atomic_write(tmp / STATE, lambda fh: torch.save(blob, fh))
     return directory
 
 
@@ -287,4 +257,4 @@ def _config_diff(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -
 
 def write_latest(checkpoints_dir: str | Path, name: str) -> None:
     """Point ``checkpoints_dir/latest`` at checkpoint ``name`` (atomic)."""
-    _write_atomic(Path(checkpoints_dir) / LATEST, (name + "\n").encode("utf-8"))
+    atomic_write_bytes(Path(checkpoints_dir) / LATEST, (name + "\n").encode("utf-8"), fsync=True)

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -49,6 +48,7 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from ..errors import CmtError
+from ..io import atomic_write
 from ..parts import NUM_PARTS
 
 ARRAY_KEYS: tuple[str, ...] = (
@@ -178,13 +178,7 @@ def write_map_pair(
     arrays[TEXT_KEY] = np.asarray(texts, dtype=np.str_)
     arrays["target_object"] = np.asarray(str(sample.get("target_object", "")), dtype=np.str_)
     arrays["template_object"] = np.asarray(template_object, dtype=np.str_)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # not *.npz: never globbed
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
 def find_map_pair_files(source: str | Path | Sequence[str | Path]) -> list[Path]:

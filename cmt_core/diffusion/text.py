@@ -18,7 +18,6 @@ embedding per distinct text (the model is frozen, so a text always maps to the s
 from __future__ import annotations
 
 import hashlib
-import os
 import re
 from pathlib import Path
 from typing import Protocol, Sequence, runtime_checkable
@@ -28,6 +27,7 @@ import torch
 from torch import Tensor
 
 from ..errors import CmtError
+from ..io import atomic_write
 from .config import BUNDLED_MINILM, Pooling, TextConfig
 
 
@@ -116,11 +116,7 @@ class _CachedEncoder:
 
     @staticmethod
     def _write(path: Path, vec: Tensor) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as fh:
-            np.save(fh, vec.numpy())
-        os.replace(tmp, path)
+        atomic_write(path, lambda fh: np.save(fh, vec.numpy()))
 
     def clear_memory(self) -> None:
         self._memory.clear()

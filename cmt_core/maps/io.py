@@ -9,15 +9,13 @@ them from) and ``contact``.
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from ..errors import CmtError
-from ..grasp_file import file_mode
+from ..io import atomic_write_bytes
 
 REQUIRED = ("contact",)
 
@@ -35,18 +33,12 @@ def save_maps(path: str | Path, maps, **extra) -> Path:
     from . import ObjectMaps
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     maps = maps.arrays() if isinstance(maps, ObjectMaps) else dict(maps)
     maps.update(extra)
     arrays = {k: (v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)) for k, v in maps.items() if v is not None}
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.fchmod(fd, file_mode())
-    with os.fdopen(fd, "wb") as f:
-        f.write(buf.getvalue())
-    os.replace(tmp, path)
-    return path
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def load_maps(path: str | Path) -> dict:

@@ -12,7 +12,8 @@ from .model_store import (
     load_transfer_model,
     resolve_device,
 )
-from .pipeline import STAGES, TransferError, TransferPipeline, TransferResult, summary_row, transfer
+from .pipeline import STAGES, TransferError, TransferPipeline, transfer
+from .result import TransferResult, summary_row
 from .task_match import TaskMatch, TaskMatcher, UnknownTaskWarning
 
 __all__ = [

@@ -20,17 +20,11 @@ from pathlib import Path
 
 def export_checkpoint(run: str | Path, dest: str | Path) -> Path:
     from ..diffusion.checkpoint import CONFIG, WEIGHTS, load_checkpoint, resolve_checkpoint
-    from ..grasp_file import file_mode
+    from ..io import atomic_directory, file_mode
 
     src = resolve_checkpoint(run)
     load_checkpoint(src)  # refuse a corrupt or mismatched checkpoint before shipping it
     dest = Path(dest)
-    tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    for name in (WEIGHTS, CONFIG):
-        shutil.copyfile(src / name, tmp / name)
-        os.chmod(tmp / name, file_mode())
     history = []
     metrics = Path(run) / "metrics.jsonl"
     if metrics.is_file():
@@ -41,14 +35,11 @@ def export_checkpoint(run: str | Path, dest: str | Path) -> Path:
                 continue
             if any(k.startswith("val") for k in entry):
                 history.append(entry)
-    (tmp / "validation.json").write_text(json.dumps({"checkpoint": src.name, "validation": history}, indent=1) + "\n")
-    old = None
-    if dest.exists():
-        old = dest.with_name(f".{dest.name}.{os.getpid()}.old")
-        os.replace(dest, old)
-    os.replace(tmp, dest)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    with atomic_directory(dest) as tmp:
+        for name in (WEIGHTS, CONFIG):
+            shutil.copyfile(src / name, tmp / name)
+            os.chmod(tmp / name, file_mode())
+        (tmp / "validation.json").write_text(json.dumps({"checkpoint": src.name, "validation": history}, indent=1) + "\n")
     return dest
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import (
+    XZ_PLANE,
     Part,
     Profile,
     bezier,
@@ -25,9 +26,6 @@ from .geometry import (
 from .spec import Assembly, Sampler
 
 PI = np.pi
-
-# local (x, y, z) -> world (x, -z, y): a 2-D outline in the world xz-plane, extruded along y
-_XZ_PLANE = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
 
 
 def _mirror_x(part: Part) -> Part:
@@ -148,10 +146,10 @@ def eyeglasses(s: Sampler) -> Assembly:
         outer = superellipse_outline(a + rim_w, b + rim_w, p_, 72, center=(sx * cx, 0.0))
         inner = superellipse_outline(a, b, p_, 72, center=(sx * cx, 0.0))
         rim = extrude([outer, inner[::-1]], rim_t, label="rim").translate((0, 0, -rim_t / 2))
-        parts.append(rim.transform(_XZ_PLANE))
+        parts.append(rim.transform(XZ_PLANE))
         lens = extrude([superellipse_outline(a + 0.5 * rim_w, b + 0.5 * rim_w, p_, 72, center=(sx * cx, 0.0))],
                        lens_t, label="lens").translate((0, 0, -lens_t / 2))
-        parts.append(lens.transform(_XZ_PLANE))
+        parts.append(lens.transform(XZ_PLANE))
 
     def half_width_at(z: float, half_a: float, half_b: float) -> float:
         return half_a * max(1.0 - abs(z / half_b) ** p_, 0.0) ** (1 / p_)

@@ -29,6 +29,10 @@ import trimesh
 
 from ...errors import MeshError
 
+#: 4x4 transform local (x, y, z) → world (x, −z, y): a 2-D outline drawn in the world
+#: xz-plane and extruded along local z ends up extruded along world y
+XZ_PLANE = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+
 # ----------------------------------------------------------------------------- parts
 
 

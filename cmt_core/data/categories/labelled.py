@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,7 @@ import numpy as np
 import trimesh
 
 from ...errors import MeshError
-from ...grasp_file import file_mode
+from ...io import atomic_write_bytes
 
 SIDECAR_FORMAT = "cmt-labelled-mesh/1"  #: ``format`` field of the sidecar JSON
 MESH_SUFFIXES = (".ply", ".obj")
@@ -101,29 +100,14 @@ class LabelledMesh:
                                                    digits=10).encode()
         else:
             data = trimesh.exchange.ply.export_ply(self.mesh, encoding="binary")
-        _atomic_write(path, data)
-        _atomic_write(sidecar_path(path), json.dumps(self.sidecar(), indent=None).encode())
+        atomic_write_bytes(path, data, fsync=True)
+        atomic_write_bytes(sidecar_path(path), json.dumps(self.sidecar(), indent=None).encode(), fsync=True)
         return path
 
 
 def sidecar_path(mesh_path: str | os.PathLike) -> Path:
     """The sidecar JSON next to ``mesh_path`` (same stem, ``.json``)."""
     return Path(mesh_path).with_suffix(".json")
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, file_mode())
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def load_labelled(path: str | os.PathLike) -> LabelledMesh:

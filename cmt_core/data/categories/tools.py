@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import (
+    XZ_PLANE,
     Profile,
     bezier,
     blob,
@@ -24,9 +25,6 @@ from .geometry import (
 from .spec import Assembly, Sampler
 
 PI = np.pi
-
-# local (x, y, z) -> world (x, -z, y): a 2-D outline in the world xz-plane, extruded along y
-_XZ_PLANE = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
 
 
 def hammer(s: Sampler) -> Assembly:
@@ -174,7 +172,7 @@ def knife(s: Sampler) -> Assembly:
     lower = [(-tang, -tang_h), (0.0, -tang_h)] + list(zip(xs_e[:-1], edge[:-1]))
     upper = [(Lb, tip_z)] + list(zip(xs[::-1][1:], spine[::-1][1:])) + [(0.0, tang_h), (-tang, tang_h)]
     outline = np.array(lower + upper)
-    blade = extrude([outline], tb, label="blade").translate((0, 0, -tb / 2)).transform(_XZ_PLANE)
+    blade = extrude([outline], tb, label="blade").translate((0, 0, -tb / 2)).transform(XZ_PLANE)
     zh = max(0.0, hb / 2 - hh / 2) * s.uniform("handle_drop", 0.6, 1.0)
     prof_h, prof_r = smooth_curve([0.0, 0.004, 0.015, 0.5 * Lh, Lh - 0.01, Lh],
                                   [0.6, 0.85, 1.0, s.uniform("handle_belly", 1.0, 1.08), 0.95, 0.9], 20)
