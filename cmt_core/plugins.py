@@ -67,10 +67,12 @@ class Registry:
         return name, dist
 
     def _collect(self) -> None:
+        registered: dict[int, int] = {}  # id(plugin) -> number of specs it registered
         for impl in self.manager.hook.cmt_register_hands.get_hookimpls():
             name, dist = self._origin(impl.plugin)
 
-            def register(spec, _n=name, _d=dist):
+            def register(spec, _n=name, _d=dist, _p=impl.plugin):
+                registered[id(_p)] = registered.get(id(_p), 0) + 1
                 if not isinstance(spec, HandSpec):
                     raise PluginError(f"plugin {_n!r} registered {spec!r}, expected a HandSpec")
                 if spec.name in self._hands:
@@ -85,7 +87,8 @@ class Registry:
         for impl in self.manager.hook.cmt_register_simulators.get_hookimpls():
             name, dist = self._origin(impl.plugin)
 
-            def register(spec, _n=name, _d=dist):
+            def register(spec, _n=name, _d=dist, _p=impl.plugin):
+                registered[id(_p)] = registered.get(id(_p), 0) + 1
                 if not isinstance(spec, SimulatorSpec):
                     raise PluginError(f"plugin {_n!r} registered {spec!r}, expected a SimulatorSpec")
                 if spec.name in self._simulators:
@@ -96,6 +99,25 @@ class Registry:
                 self._simulators[spec.name] = replace(spec, plugin=_n, distribution=_d)
 
             impl.function(register=register)
+        self._check_entry_points_registered(registered)
+
+    def _check_entry_points_registered(self, registered: dict[int, int]) -> None:
+        """An entry point whose module registers nothing is an error naming where it resolved."""
+        for plugin, dist in self.manager.list_plugin_distinfo():
+            if registered.get(id(plugin)):
+                continue
+            ep = self.manager.get_name(plugin)
+            module = getattr(plugin, "__name__", repr(plugin))
+            where = getattr(plugin, "__file__", None)
+            if where is None:  # a namespace package: a bare folder named like the package
+                where = "a folder without __init__.py at " + ", ".join(map(str, getattr(plugin, "__path__", []) or ["?"]))
+            raise PluginError(
+                f"entry point {ep!r} of distribution '{dist.project_name} {dist.version}' loaded module "
+                f"{module!r} from {where}, which registers no hands or simulators; if that is not the "
+                f"installed package, a folder named {module.split('.')[0]!r} on the path (the current "
+                "directory, say) shadows it: run from elsewhere or rename the folder; otherwise call "
+                "register(...) in the module's cmt_register_hands hook"
+            )
 
     # ------------------------------------------------------------------ hands
     def hand_names(self) -> list[str]:

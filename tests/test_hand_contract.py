@@ -10,7 +10,8 @@ HAND_NAMES = build_registry().hand_names()
 
 class TestRegisteredHand(HandContractTests):
     @pytest.fixture(scope="class", params=[pytest.param(n, id=n) for n in HAND_NAMES])
-    def hand(self, request):
+    @classmethod
+    def hand(cls, request):
         return load_registered_hand(request.param)
 
 

@@ -194,3 +194,45 @@ def test_choose_simulator_without_simulators_says_why():
     reg = build_registry(autoload=False, builtins=False)
     with pytest.raises(CmtError, match="no simulator is registered"):
         reg.choose_simulator()
+
+
+def _entry_point_to(monkeypatch, module_name: str, module, dist_name: str = "my-hand-dist"):
+    monkeypatch.setitem(sys.modules, module_name, module)
+    ep = metadata.EntryPoint(name="myhand", value=module_name, group="cmt")
+    monkeypatch.setattr(metadata, "distributions", lambda **kw: iter([_FakeDist(dist_name, [ep])]))
+
+
+def test_entry_point_registering_nothing_names_entry_point_file_and_distribution(monkeypatch, tmp_path):
+    mod = types.ModuleType("my_hand_pkg")
+    mod.__file__ = str(tmp_path / "my_hand_pkg" / "__init__.py")
+
+    @hookimpl
+    def cmt_register_hands(register):
+        pass  # registers no hand
+
+    mod.cmt_register_hands = cmt_register_hands
+    _entry_point_to(monkeypatch, "my_hand_pkg", mod)
+    with pytest.raises(PluginError) as err:
+        build_registry(autoload=True, builtins=False)
+    message = str(err.value)
+    assert "'myhand'" in message and "my-hand-dist 9.9" in message
+    assert mod.__file__ in message and "registers no hands" in message
+    assert "\n" not in message
+
+
+def test_shadowing_folder_without_hooks_is_an_error(monkeypatch, tmp_path):
+    """A bare folder named like the package resolves to a namespace package with no hooks."""
+    folder = tmp_path / "my_hand_pkg"
+    folder.mkdir()
+    mod = types.ModuleType("my_hand_pkg")
+    mod.__file__ = None
+    mod.__path__ = [str(folder)]
+    _entry_point_to(monkeypatch, "my_hand_pkg", mod)
+    with pytest.raises(PluginError, match="shadows it") as err:
+        build_registry(autoload=True, builtins=False)
+    assert str(folder) in str(err.value) and "without __init__.py" in str(err.value)
+
+
+def test_entry_point_registering_a_hand_passes(monkeypatch):
+    _entry_point_to(monkeypatch, "good_hand_pkg", _hand_plugin("good_hand_pkg", "goodhand"))
+    assert build_registry(autoload=True, builtins=False).hand_names() == ["goodhand"]

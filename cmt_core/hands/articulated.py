@@ -57,6 +57,12 @@ class ArticulatedHand(HandModel):
     #: (then :meth:`forward` computes the root transform from the pose)
     _root_link: int | None = None
 
+    @property
+    def link_bodies(self) -> list[int]:
+        """(L,) rigid body of each link: links that never move relative to each other share
+        one (default: every link its own body)."""
+        return list(range(len(self.link_names)))
+
     @abc.abstractmethod
     def link_transforms(self, pose: Tensor) -> Tensor:
         """(B, 9 + D) pose → (B, L, 4, 4) world transforms of every link in ``link_names``."""
@@ -95,7 +101,11 @@ class ArticulatedHand(HandModel):
         rng = np.random.default_rng(seed)
         surface_prims = [p for p in self.primitives if p.link in link_parts]
         if not surface_prims:
-            raise ValueError(f"{self.name}: no primitive lies on a link with a canonical part")
+            raise ValueError(
+                f"{self.name}: no collision primitive lies on a link with a canonical part "
+                f"(mapped links: {sorted(link_parts)}): map links that collide (box, cylinder, sphere, capsule, "
+                "or a mesh, which cmt fits; `cmt hands fit-primitives` shows the fit)"
+            )
         total_area = sum(p.area for p in surface_prims)
         oversample = 6 * num_surface_points
         pts_l, nrm_l, link_l = [], [], []
@@ -224,6 +234,19 @@ class ArticulatedHand(HandModel):
         R, t = Tm[..., :3, :3], Tm[..., :3, 3]
         local = (points[:, None, :, :] - t[:, :, None, :]) @ R  # (B, M, N, 3) = Rᵀ(p − t)
         return local_signed_distance(self._prim_kinds, self._prim_dims, local)
+
+    def keypoint_link(self, keypoint: str) -> str | None:
+        return self.link_names[int(self._kp_links[self.keypoint_names.index(keypoint)])]
+
+    def keypoint_distances(self, state: HandState) -> Tensor:
+        """(B, K) signed distance of each keypoint to the primitives of its own link (inf: none).
+
+        Links joined by fixed joints count as one rigid body (:attr:`link_bodies`).
+        """
+        d = self._primitive_distances(state.keypoints, state.link_transforms)  # (B, M, K)
+        body = torch.as_tensor(self.link_bodies, dtype=torch.long, device=self.device)
+        own = body[self._prim_links][:, None] == body[self._kp_links][None, :]  # (M, K)
+        return torch.where(own, d, torch.full_like(d, float("inf"))).min(dim=1).values
 
     def signed_distance(self, state: HandState, points: Tensor) -> Tensor:
         if points.ndim == 2:

@@ -27,6 +27,13 @@ Format (all lengths in metres, angles in radians; paths relative to the file)::
     [mimic]                          # optional, in addition to the URDF's <mimic> tags
     joint_b = { source = "joint_a", multiplier = 1.0, offset = 0.0 }
 
+    [fitted]                         # optional record: URDF primitives fitted to meshes
+    "link_3.0" = { mesh = "meshes/link_3.0.stl", worst_mm = 1.2, mean_mm = 0.4 }
+
+Link names with dots or other punctuation must be quoted keys (``"link_3.0" = "index_distal"``).
+A mapped link whose URDF collision includes meshes gets a primitive fitted to them when
+the hand loads (:mod:`cmt_core.hands.fit`; ``URDFHand.approximated`` says how close).
+
 Every problem raises :class:`~cmt_core.errors.DescriptionError` naming the file and the fix.
 """
 
@@ -70,6 +77,17 @@ class UrdfJoint:
 
 
 @dataclass(frozen=True)
+class MeshCollision:
+    """A ``<collision>`` whose geometry is a mesh (cmt fits primitives to it, :mod:`.fit`)."""
+
+    link: str
+    filename: str  #: as written in the URDF
+    path: Path | None  #: the file it resolves to, None when not found
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    origin: tuple[tuple[float, ...], ...] = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
+
+
+@dataclass(frozen=True)
 class UrdfFacts:
     """What cmt reads from a URDF itself (the kinematics go through pytorch-kinematics)."""
 
@@ -78,6 +96,50 @@ class UrdfFacts:
     joints: tuple[UrdfJoint, ...]
     primitives: tuple[Primitive, ...]
     mimic: tuple[MimicRule, ...]
+    meshes: tuple[MeshCollision, ...] = ()
+
+    def mesh_links(self) -> list[str]:
+        """Links with at least one mesh collision, in URDF link order."""
+        with_mesh = {m.link for m in self.meshes}
+        return [l for l in self.links if l in with_mesh]
+
+    def mesh_only_links(self) -> list[str]:
+        """Links whose collision geometry is only meshes (no primitive)."""
+        with_prims = {p.link for p in self.primitives}
+        return sorted({m.link for m in self.meshes if m.link not in with_prims})
+
+
+def _no_dotted_keys(path: Path, table: str, values: dict, leaf_tables: bool = False) -> None:
+    """Raise when a bare dotted key (``link_3.0 = ...``) split a name into nested tables.
+
+    leaf_tables: the table's values are inline tables themselves (``[mimic]``, ``[fitted]``).
+    """
+    for key, value in values.items():
+        nested = isinstance(value, dict) and (not leaf_tables or all(isinstance(v, dict) for v in value.values()))
+        if nested:
+            inner, leaf = next(iter(value.items()), ("0", "..."))
+            leaf = f'"{leaf}"' if isinstance(leaf, str) else "{ ... }" if isinstance(leaf, dict) else leaf
+            raise DescriptionError(
+                f"{path}: [{table}] {key}.{inner} was read as a nested table: a name with a dot must be a "
+                f'quoted key, e.g. "{key}.{inner}" = {leaf}'
+            )
+
+
+def resolve_mesh_path(urdf: Path, filename: str) -> Path | None:
+    """The file a URDF mesh reference points to: relative to the URDF, absolute, or
+    ``package://PKG/rest`` looked up beside the URDF and in its parent folders."""
+    if filename.startswith("file://"):
+        filename = filename[len("file://"):]
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        tail = rest.split("/", 1)[1] if "/" in rest else rest
+        for base in (urdf.parent, *urdf.parent.parents):
+            for cand in (base / tail, base / rest):
+                if cand.is_file():
+                    return cand.resolve()
+        return None
+    cand = Path(filename) if Path(filename).is_absolute() else urdf.parent / filename
+    return cand.resolve() if cand.is_file() else None
 
 
 @dataclass(frozen=True)
@@ -93,6 +155,9 @@ class HandDescription:
     open_pose: dict[str, float] = field(default_factory=dict)
     mimic: tuple[MimicRule, ...] = ()
     surface_points: int = 1024
+    #: links whose URDF collision primitives were fitted to meshes (``[fitted]``, written by
+    #: ``cmt hands new``): ``{link: {"mesh": ..., "worst_mm": ..., "mean_mm": ...}}``
+    fitted: dict[str, dict] = field(default_factory=dict)
 
     @classmethod
     def from_file(cls, path: str | Path) -> "HandDescription":
@@ -116,6 +181,10 @@ class HandDescription:
         urdf = (path.parent / str(need("urdf"))).resolve()
         if not urdf.is_file():
             raise DescriptionError(f"{path}: URDF {urdf} does not exist; fix the 'urdf' path (relative to the description file)")
+        _no_dotted_keys(path, "links", dict(need("links")))
+        _no_dotted_keys(path, "open_pose", dict(raw.get("open_pose", {})))
+        _no_dotted_keys(path, "mimic", dict(raw.get("mimic", {})), leaf_tables=True)
+        _no_dotted_keys(path, "fitted", dict(raw.get("fitted", {})), leaf_tables=True)
         link_parts = {}
         for link, part in dict(need("links")).items():
             try:
@@ -159,6 +228,7 @@ class HandDescription:
             open_pose={k: float(v) for k, v in dict(raw.get("open_pose", {})).items()},
             mimic=mimic,
             surface_points=int(raw.get("surface_points", 1024)),
+            fitted={str(k): dict(v) for k, v in dict(raw.get("fitted", {})).items()},
         )
         desc.validate_against(parse_urdf(urdf))
         return desc
@@ -210,8 +280,9 @@ def _origin(elem) -> np.ndarray:
 def parse_urdf(path: str | Path) -> UrdfFacts:
     """Links, joints, collision primitives and mimic tags of a URDF (no mesh loading).
 
-    Collision ``<mesh>`` elements are ignored here: cmt's own hands use primitives
-    (box, cylinder, sphere, and SAPIEN's ``<capsule radius length>``).
+    Collision ``<mesh>`` elements are listed in :attr:`UrdfFacts.meshes`, not loaded: cmt's
+    hands use primitives (box, cylinder, sphere, and SAPIEN's ``<capsule radius length>``),
+    fitted to a mapped link's meshes when the hand loads (:mod:`cmt_core.hands.fit`).
     """
     path = Path(path)
     try:
@@ -240,7 +311,7 @@ def parse_urdf(path: str | Path) -> UrdfFacts:
     roots = [l for l in links if l not in children]
     if len(roots) != 1:
         raise DescriptionError(f"URDF {path}: expected one root link, found {roots}")
-    prims = []
+    prims, meshes = [], []
     for l in root.findall("link"):
         for c in l.findall("collision"):
             geom = c.find("geometry")
@@ -258,4 +329,9 @@ def parse_urdf(path: str | Path) -> UrdfFacts:
                 prims.append(
                     Primitive(l.get("name"), g.tag, (float(g.get("radius")), float(g.get("length")), 0.0), origin)
                 )
-    return UrdfFacts(roots[0], links, tuple(joints), tuple(prims), tuple(mimic))
+            elif g.tag == "mesh":
+                scale = tuple(float(v) for v in g.get("scale", "1 1 1").split())
+                scale = scale * 3 if len(scale) == 1 else scale
+                fn = g.get("filename", "")
+                meshes.append(MeshCollision(l.get("name"), fn, resolve_mesh_path(path, fn), scale, origin))
+    return UrdfFacts(roots[0], links, tuple(joints), tuple(prims), tuple(mimic), tuple(meshes))

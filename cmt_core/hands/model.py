@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Literal, Mapping, Sequence
 
 import torch
@@ -110,6 +111,11 @@ class HandModel(abc.ABC):
     name: str
     #: short word for how the model is computed, e.g. ``"urdf"``, ``"mano-builtin"``
     backend: str
+    #: links whose collision geometry cmt approximates by primitives fitted to meshes:
+    #: ``{link: {"kind", "worst_mm", "mean_mm", "where"}}`` (empty: nothing approximated)
+    approximated: Mapping[str, dict] = MappingProxyType({})
+    #: links that collide in the URDF by meshes cmt's model does not have (carrying no part)
+    unmodelled_meshes: tuple[str, ...] = ()
     #: D actuated joint names, in pose order
     joint_names: list[str]
     #: (2, D) rows [lower, upper]
@@ -143,6 +149,19 @@ class HandModel(abc.ABC):
         points: (B, N, 3) or (N, 3) world-frame points. Returns (B, N): negative inside the
         hand, positive outside. Differentiable in both the pose and the points.
         """
+
+    def keypoint_link(self, keypoint: str) -> str | None:
+        """Name of the link that carries a keypoint (None for hands without links)."""
+        return None
+
+    def keypoint_distances(self, state: HandState) -> Tensor:
+        """(B, K) signed distance (metres) from each keypoint to the geometry of its own link.
+
+        A hand made of links measures each keypoint against the collision geometry of the
+        link that carries it (``inf`` where that link has none); this default measures it
+        against the whole hand.
+        """
+        return self.signed_distance(state, state.keypoints)
 
     def part_centres(self, pose: Tensor) -> Tensor:
         """(B, 9 + D) poses → (B, J=16, 3) part centres, as ``forward(pose).part_centres``.
@@ -307,4 +326,6 @@ class HandModel(abc.ABC):
             "num_surface_points": self.num_surface_points,
             "num_keypoints": len(self.keypoint_names),
             "fingertips": list(self.fingertip_names),
+            "approximated": dict(self.approximated),
+            "unmodelled_meshes": list(self.unmodelled_meshes),
         }

@@ -23,7 +23,11 @@ _MOVING = ("revolute", "continuous", "prismatic")
 
 
 class URDFHand(ArticulatedHand):
-    """A hand defined by a URDF with primitive collision geometry and a description file.
+    """A hand defined by a URDF and a description file.
+
+    Collision primitives come from the URDF; a mapped link that collides by meshes gets a
+    primitive fitted to them as the hand loads (:mod:`cmt_core.hands.fit`), recorded in
+    :attr:`approximated` with its worst deviation.
 
     Parameters
     ----------
@@ -114,12 +118,34 @@ class URDFHand(ArticulatedHand):
             raise ValueError(f"fk must be 'levels' or 'pytorch-kinematics', got {fk!r}")
         self.fk = fk
         self._levels = LevelKinematics(facts, full_names, self.link_names, dtype=dtype, device=self.device)
+        from .fit import fit_link_meshes
+
+        fits = fit_link_meshes(facts, links=desc.link_parts)  # mapped links with mesh collision
+        self.approximated = {
+            link: {"kind": f.primitive.kind, "worst_mm": round(f.worst_mm, 2), "mean_mm": round(f.mean_mm, 2), "where": "load"}
+            for link, f in fits.items()
+        }
+        for link, rec in desc.fitted.items():
+            self.approximated.setdefault(link, {**rec, "where": "urdf"})
+        self.unmodelled_meshes = tuple(l for l in facts.mesh_links() if l not in fits)
         self._build_geometry(
-            facts.primitives,
+            (*facts.primitives, *(f.primitive for f in fits.values())),
             desc.link_parts,
             desc.keypoints,
             num_surface_points=surface_points or desc.surface_points,
         )
+
+    @property
+    def link_bodies(self) -> list[int]:
+        """(L,) rigid body of each link: a link fixed to its parent shares the parent's body."""
+        parent = {j.child: j.parent for j in self._facts.joints if j.type == "fixed"}
+
+        def body(link):
+            while link in parent:
+                link = parent[link]
+            return self.link_names.index(link)
+
+        return [body(l) for l in self.link_names]
 
     def urdf_path(self) -> str | None:
         return self._urdf_path

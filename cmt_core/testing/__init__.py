@@ -54,10 +54,11 @@ class HandContractTests:
     hand_name: str | None = None
 
     @pytest.fixture(scope="class")
-    def hand(self) -> HandModel:
-        if self.hand_name is None:
+    @classmethod
+    def hand(cls) -> HandModel:
+        if cls.hand_name is None:
             pytest.skip("HandContractTests subclass without hand_name")
-        return load_registered_hand(self.hand_name)
+        return load_registered_hand(cls.hand_name)
 
     # ------------------------------------------------------------------ static data
     def test_joint_names_and_limits(self, hand):
@@ -131,10 +132,46 @@ class HandContractTests:
         sd = hand.signed_distance(state, state.surface_points)
         assert (sd.abs() < 0.003).float().mean() > 0.95
 
-    def test_fingertips_on_surface(self, hand):
+    def test_fingertips_on_their_own_links(self, hand):
+        """Each fingertip lies on the surface of the link that carries it, at any pose.
+
+        Measured against its own link, not the whole hand: a tip pressed into the palm at a
+        random pose is still on its own pad.
+        """
         state = hand.forward(random_pose(hand, 8, seed=3))
-        sd = hand.signed_distance(state, state.fingertips)
-        assert sd.abs().max() < 0.003, f"fingertips lie {sd.abs().max() * 1000:.1f} mm from the surface"
+        tips = [hand.keypoint_names.index(n) for n in hand.fingertip_names]
+        sd = hand.keypoint_distances(state)[:, tips].abs().amax(dim=0)  # (F,)
+        worst = int(sd.argmax())
+        name, dist = hand.fingertip_names[worst], float(sd[worst])
+        link = hand.keypoint_link(name) or "?"
+        if dist == float("inf"):
+            cause = (f"its collision in the URDF is only a mesh, and {link!r} is mapped to no part, so cmt fitted "
+                     "no primitive to it: map it in [links] or run `cmt hands fit-primitives --urdf FILE`"
+                     if link in hand.unmodelled_meshes else
+                     "it has no collision geometry (a tip frame?): put the keypoint on the link that carries the pad")
+            pytest.fail(f"fingertip {name!r} is on link {link!r}, which has no collision primitive: {cause}")
+        assert dist < 0.003, (
+            f"fingertip {name!r} lies {dist * 1000:.1f} mm from the collision surface of its own link {link!r}: "
+            "the keypoint is off its link; move its xyz onto the link's surface (`cmt hands show NAME` prints "
+            "link positions at the open pose)"
+        )
+
+    def test_palm_normal_points_out_of_the_hand(self, hand):
+        """The palm frame's normal points away from the hand, and its centre is on the hand."""
+        state = hand.forward(hand.make_pose(batch_size=1))
+        kw = dict(dtype=hand.dtype, device=hand.device)
+        c, n = torch.tensor(hand.palm.centre, **kw), torch.tensor(hand.palm.normal, **kw)
+        root = state.root_transform[0]
+        c, n = root[:3, :3] @ c + root[:3, 3], root[:3, :3] @ n
+        sd = hand.signed_distance(state, torch.stack([c, c + 0.01 * n, c - 0.01 * n])[None])[0]
+        assert sd[1] > sd[2], (
+            f"the palm normal {hand.palm.normal} points into the hand (1 cm along it the hand's signed "
+            f"distance is {sd[1] * 1000:.1f} mm, 1 cm against it {sd[2] * 1000:.1f} mm): flip [palm] normal"
+        )
+        assert sd[0].abs() < 0.02, (
+            f"the palm centre {hand.palm.centre} lies {sd[0] * 1000:.1f} mm from the hand's surface: "
+            "put [palm] centre on the palm's inner surface (root frame, open pose)"
+        )
 
     def test_gradients_finite_and_nonzero(self, hand):
         pose = random_pose(hand, 3, seed=4).requires_grad_(True)

@@ -1,0 +1,302 @@
+"""`cmt hands new` (an installable package that passes the contract), fitted primitives for
+mesh collisions, `cmt hands fit-primitives` and `cmt hands show`. The tree guess itself:
+``test_hand_guess.py``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hand_urdfs
+from cmt_core import build_registry
+from cmt_core.cli import main as cli_main
+from cmt_core.hands.description import HandDescription, parse_urdf
+from cmt_core.hands.guess import guess_hand
+from cmt_core.parts import PART_NAMES
+from cmt_core.testing import HandContractTests
+
+REPO = Path(__file__).resolve().parents[1]
+INSPIRE_URDF = REPO / "plugins/hands/inspire/inspire_right.urdf"
+
+
+def registry_of_package(root: Path, module: str):
+    """A registry holding the generated package's hook, loaded from its folder (no pip install)."""
+    spec = importlib.util.spec_from_file_location(module, root / module / "__init__.py",
+                                                  submodule_search_locations=[str(root / module)])
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return build_registry(autoload=False, builtins=False, plugins=[mod])
+
+
+@pytest.fixture(scope="module")
+def inspire_package(tmp_path_factory):
+    out = tmp_path_factory.mktemp("new") / "cmt-inspire-gen"
+    code = cli_main(["hands", "new", "--urdf", str(INSPIRE_URDF), "--name", "inspire_gen",
+                     "--out", str(out)])
+    assert code == 0
+    return out
+
+
+def test_new_package_layout(inspire_package):
+    import tomllib
+
+    py = tomllib.loads((inspire_package / "pyproject.toml").read_text())
+    assert py["project"]["entry-points"]["cmt"] == {"inspire_gen": "cmt_inspire_gen"}
+    data = py["tool"]["setuptools"]["package-data"]["cmt_inspire_gen"]
+    assert {"*.toml", "*.urdf", "meshes/**/*"} <= set(data)
+    pkg = inspire_package / "cmt_inspire_gen"
+    assert (pkg / "inspire_gen.urdf").is_file() and (pkg / "inspire_gen.toml").is_file()
+    assert "HandContractTests" in (inspire_package / "tests" / "test_inspire_gen_contract.py").read_text()
+    assert (inspire_package / "inspire_gen.png").stat().st_size > 20_000
+
+
+class TestGeneratedInspirePackage(HandContractTests):
+    """The package `cmt hands new` writes for the Inspire URDF passes the contract unchanged."""
+
+    @pytest.fixture(scope="class")
+    @classmethod
+    def hand(cls, inspire_package):
+        cls.registry = registry_of_package(inspire_package, "cmt_inspire_gen")
+        return cls.registry.load_hand("inspire_gen")
+
+    def load_again(self, hand):
+        return type(self).registry.load_hand(hand.name)
+
+
+# ---------------------------------------------------------------------- a mesh-only fingertip
+@pytest.fixture(scope="module")
+def mesh_package(tmp_path_factory):
+    urdf = hand_urdfs.mesh_fingertip_hand(tmp_path_factory.mktemp("src"))
+    assert sorted(parse_urdf(urdf).mesh_only_links()) == ["index_distal", "middle_distal", "thumb_distal"]
+    out = tmp_path_factory.mktemp("new") / "cmt-meshhand"
+    assert cli_main(["hands", "new", "--urdf", str(urdf), "--name", "meshhand", "--out", str(out)]) == 0
+    return out
+
+
+def test_mesh_only_links_get_fitted_primitives(mesh_package):
+    pkg = mesh_package / "cmt_meshhand"
+    assert (pkg / "meshes" / "tip.stl").is_file()
+    desc = HandDescription.from_file(pkg / "meshhand.toml")
+    assert set(desc.fitted) == {"index_distal", "middle_distal", "thumb_distal"}
+    assert all(rec["worst_mm"] < 3.0 for rec in desc.fitted.values())
+    facts = parse_urdf(pkg / "meshhand.urdf")
+    assert facts.mesh_only_links() == [] and {p.link for p in facts.primitives} >= set(desc.fitted)
+    assert desc.link_parts["thumb_distal"] == PART_NAMES.index("thumb_distal")
+
+
+class TestGeneratedMeshHandPackage(HandContractTests):
+    """A hand whose fingertips collide only by meshes passes the contract after `cmt hands new`."""
+
+    @pytest.fixture(scope="class")
+    @classmethod
+    def hand(cls, mesh_package):
+        cls.registry = registry_of_package(mesh_package, "cmt_meshhand")
+        return cls.registry.load_hand("meshhand")
+
+    def load_again(self, hand):
+        return type(self).registry.load_hand(hand.name)
+
+
+# ---------------------------------------------------------------------- other families
+FAMILIES = {
+    "opposed3": hand_urdfs.opposed_three_finger_hand,
+    "wristed5": hand_urdfs.wristed_five_finger_hand,
+    "meshpalm5": hand_urdfs.mesh_palm_five_finger_hand,
+}
+
+
+@pytest.fixture(scope="module", params=list(FAMILIES))
+def family_package(request, tmp_path_factory):
+    name = request.param
+    urdf = FAMILIES[name](tmp_path_factory.mktemp("src"))
+    out = tmp_path_factory.mktemp("new") / f"cmt-{name}"
+    assert cli_main(["hands", "new", "--urdf", str(urdf), "--name", name, "--out", str(out), "--json"]) == 0
+    return name, out
+
+
+class TestGeneratedFamilyPackages(HandContractTests):
+    """Generated packages of three other hand families pass the contract unchanged."""
+
+    @pytest.fixture(scope="class")
+    @classmethod
+    def hand(cls, family_package):
+        name, out = family_package
+        cls.registries = getattr(cls, "registries", {})
+        cls.registries[name] = registry_of_package(out, f"cmt_{name}")
+        return cls.registries[name].load_hand(name)
+
+    def load_again(self, hand):
+        return type(self).registries[hand.name].load_hand(hand.name)
+
+
+def test_installed_package_registers_through_its_entry_point(tmp_path, monkeypatch):
+    """pip installs the generated package with its TOML, URDF and meshes, and cmt finds the
+    hand through the entry point, loading the files from the installed copy."""
+    import subprocess
+
+    pytest.importorskip("setuptools")  # the build backend, used offline (--no-build-isolation)
+    urdf = hand_urdfs.mesh_palm_five_finger_hand(tmp_path / "src")
+    out = tmp_path / "cmt-meshpalm5"
+    assert cli_main(["hands", "new", "--urdf", str(urdf), "--name", "meshpalm5", "--out", str(out)]) == 0
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation", "--no-index", "-q",
+                    "--target", str(target), str(out)], check=True, capture_output=True)
+    installed = target / "cmt_meshpalm5"
+    assert {p.name for p in installed.iterdir()} >= {"__init__.py", "meshpalm5.toml", "meshpalm5.urdf", "meshes"}
+    assert sorted(p.name for p in (installed / "meshes").iterdir()) == ["distal.stl", "palm.stl", "wrist.stl"]
+    monkeypatch.syspath_prepend(str(target))
+    try:
+        registry = build_registry()
+        spec = registry.hand_spec("meshpalm5")
+        assert (spec.plugin, spec.distribution) == ("meshpalm5", "cmt-meshpalm5 0.1.0")
+        hand = spec.load(surface_points=128)
+        assert Path(hand.urdf_path()).resolve() == (installed / "meshpalm5.urdf").resolve()
+    finally:
+        sys.modules.pop("cmt_meshpalm5", None)
+
+
+def test_show_names_approximated_and_unmodelled_links(family_package, capsys):
+    from cmt_core.cli.hands import show
+
+    name, out = family_package
+    registry = registry_of_package(out, f"cmt_{name}")
+    args = argparse.Namespace(name=name, picture=None, json=False)
+    assert show(registry, args) == 0
+    text = capsys.readouterr().out
+    hand = registry.load_hand(name)
+    for link, rec in hand.approximated.items():
+        line = next(l for l in text.splitlines() if l.strip().startswith(f"{link}:") or f"approximated: {link}:" in l)
+        assert f"worst deviation {float(rec['worst_mm']):.1f} mm" in line and "written into the URDF" in line
+    for link in hand.unmodelled_meshes:
+        assert f"{link}: collides by mesh in the URDF" in text
+    assert ("approximated: none" in text) == (not hand.approximated and not hand.unmodelled_meshes)
+
+
+def test_generated_package_explains_its_fits(family_package):
+    name, out = family_package
+    desc = HandDescription.from_file(out / f"cmt_{name}" / f"{name}.toml")
+    facts = parse_urdf(desc.urdf)
+    mapped = set(desc.link_parts)
+    assert not (set(facts.mesh_links()) & mapped), "no mapped link keeps a mesh collision in the written URDF"
+    assert all(rec["worst_mm"] < 1.0 for rec in desc.fitted.values()), desc.fitted
+
+
+def test_mesh_only_fingertip_is_fitted_at_load(tmp_path):
+    """Loading a description over the mesh URDF directly fits the mesh and says how close."""
+    from cmt_core.hands.urdf_hand import URDFHand
+
+    urdf = hand_urdfs.mesh_fingertip_hand(tmp_path)
+    guess = guess_hand(urdf, "meshhand")
+    hand = URDFHand(guess.description(tmp_path / "meshhand.toml"), surface_points=256)
+    assert set(hand.approximated) == {"index_distal", "middle_distal", "thumb_distal"}
+    assert all(r["where"] == "load" and 0 < r["worst_mm"] < 3.0 for r in hand.approximated.values())
+    assert (hand.surface_parts == PART_NAMES.index("index_distal")).sum() > 10, "the fitted fingertip carries surface points"
+
+
+# ---------------------------------------------------------------------- cmt hands show
+def test_show_picture_and_positions_match_fk(tmp_path, capsys):
+    picture = tmp_path / "inspire.png"
+    assert cli_main(["hands", "show", "inspire", "--picture", str(picture), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert picture.stat().st_size > 20_000
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(picture).convert("RGB")).reshape(-1, 3)
+    assert len(np.unique(pixels // 32, axis=0)) >= 8, "the picture shows parts in several colours"
+    hand = build_registry().load_hand("inspire")
+    state = hand.forward(hand.make_pose(batch_size=1))
+    rows = {(r["kind"], r["name"]): r["xyz"] for r in info["open_pose_positions"]}
+    for i, name in enumerate(hand.keypoint_names):
+        assert np.allclose(rows[("keypoint", name)], state.keypoints[0, i].tolist(), atol=1e-6)
+    for i, name in enumerate(hand.link_names):
+        assert np.allclose(rows[("link", name)], state.link_transforms[0, i, :3, 3].tolist(), atol=1e-6)
+    assert info["approximated"] == {}
+
+
+def test_show_prints_positions_and_approximations(capsys):
+    assert cli_main(["hands", "show", "inspire"]) == 0
+    out = capsys.readouterr().out
+    assert "approximated: none" in out
+    hand = build_registry().load_hand("inspire")
+    tip = hand.forward(hand.make_pose(batch_size=1)).keypoints[0, hand.keypoint_names.index("index_tip")]
+    line = next(l for l in out.splitlines() if l.split()[:2] == ["keypoint", "index_tip"])
+    assert np.allclose([float(v) for v in line.split()[2:5]], tip.tolist(), atol=1e-4)
+
+
+@pytest.mark.parametrize("shape", ["box", "cylinder", "sphere", "capsule"])
+def test_fitted_primitive_matches_a_primitive_mesh(shape, tmp_path):
+    """A mesh that is a primitive, moved and turned in its link, is fitted by that primitive."""
+    trimesh = pytest.importorskip("trimesh")
+    from cmt_core.hands.fit import fit_primitive, mesh_samples
+
+    mesh = {"box": lambda: trimesh.creation.box(extents=(0.03, 0.012, 0.05)),
+            "cylinder": lambda: trimesh.creation.cylinder(radius=0.02, height=0.01, sections=48),
+            "sphere": lambda: trimesh.creation.icosphere(subdivisions=3, radius=0.012),
+            "capsule": lambda: trimesh.creation.capsule(height=0.03, radius=0.009, count=[24, 24])}[shape]()
+    turn = trimesh.transformations.rotation_matrix(0.4, [1.0, 2.0, 0.5])
+    turn[:3, 3] = (0.01, -0.02, 0.03)
+    mesh.apply_transform(turn)
+    prim, mean, worst = fit_primitive("l", mesh_samples(mesh), mesh=mesh)
+    assert prim.kind == shape and worst < 0.0006, (prim, worst)
+    assert np.allclose(prim.origin_matrix()[:3, 3], turn[:3, 3], atol=5e-4)
+
+
+def test_fit_primitives_command(tmp_path, capsys):
+    urdf = hand_urdfs.mesh_fingertip_hand(tmp_path)
+    out = tmp_path / "fitted.urdf"
+    assert cli_main(["hands", "fit-primitives", "--urdf", str(urdf), "--out", str(out), "--json"]) == 0
+    fits = json.loads(capsys.readouterr().out)["fits"]
+    assert set(fits) == {"index_distal", "middle_distal", "thumb_distal"}
+    assert all(f["kind"] == "capsule" and abs(f["dims"][0] - 0.008) < 0.001 for f in fits.values())
+    assert parse_urdf(out).mesh_only_links() == []
+
+
+def test_dotted_link_and_joint_names_survive_the_toml(tmp_path):
+    """Allegro-style names (``link_3.0``) are written as quoted keys and read back whole; a
+    bare dotted key is refused with the fix."""
+    from cmt_core.errors import DescriptionError
+
+    urdf = hand_urdfs.mesh_fingertip_hand(tmp_path / "src")
+    text = urdf.read_text()
+    for old, new in (("index_proximal", "link_1.0"), ("index_distal", "link_2.0"), ("index_j1", "joint_1.0")):
+        text = text.replace(f'"{old}"', f'"{new}"')
+    urdf.write_text(text)
+    out = tmp_path / "cmt-dotted"
+    assert cli_main(["hands", "new", "--urdf", str(urdf), "--name", "dotted", "--out", str(out), "--json"]) == 0
+    toml = out / "cmt_dotted" / "dotted.toml"
+    desc = HandDescription.from_file(toml)
+    assert desc.link_parts["link_2.0"] == PART_NAMES.index("index_distal") and "joint_1.0" in desc.open_pose
+    bare = toml.read_text().replace('"link_2.0" = "index_distal"', 'link_2.0 = "index_distal"')
+    toml.write_text(bare)
+    with pytest.raises(DescriptionError, match=r'\[links\] link_2\.0 was read as a nested table.*"link_2\.0" = "index_distal"'):
+        HandDescription.from_file(toml)
+
+
+def test_example_plugin_matches_what_hands_new_writes(tmp_path):
+    """examples/hand_plugin is checked against `cmt hands new` on its own URDF: the same entry
+    point group and package data, and a guessed description consistent with the shipped one
+    (the part-by-part agreement is in test_hand_guess.py)."""
+    import tomllib
+
+    example = REPO / "examples" / "hand_plugin"
+    out = tmp_path / "cmt-gripper3-gen"
+    assert cli_main(["hands", "new", "--urdf", str(example / "cmt_gripper3" / "gripper3.urdf"), "--name", "gripper3",
+                     "--out", str(out), "--json"]) == 0
+    shipped = tomllib.loads((example / "pyproject.toml").read_text())
+    generated = tomllib.loads((out / "pyproject.toml").read_text())
+    assert shipped["project"]["entry-points"]["cmt"] == generated["project"]["entry-points"]["cmt"]
+    assert shipped["tool"]["setuptools"]["packages"] == generated["tool"]["setuptools"]["packages"]
+    ships = set(shipped["tool"]["setuptools"]["package-data"]["cmt_gripper3"])
+    assert {"*.toml", "*.urdf"} <= ships
+    written = HandDescription.from_file(example / "cmt_gripper3" / "gripper3.toml")
+    guessed = HandDescription.from_file(out / "cmt_gripper3" / "gripper3.toml")
+    colliding = {p.link for p in parse_urdf(written.urdf).primitives}
+    assert {l: p for l, p in guessed.link_parts.items() if l in colliding} == written.link_parts
+    assert sum(k.fingertip for k in guessed.keypoints) == sum(k.fingertip for k in written.keypoints) == 3
+    assert float(np.dot(guessed.palm.normal, written.palm.normal)) > 0.98
