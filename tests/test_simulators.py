@@ -24,7 +24,7 @@ from cmt_core.testing.pinch import box_mesh, perturb_poses, pinch_grasp
 from cmt_core.sim.protocols import SIX_DIRECTIONS
 from cmt_core.sim.squeeze import PUSH_DISTANCE, squeeze_joints
 
-HALF = 0.0175  #: m, half edge of the test box (a 3.5 cm cube, 21 g at 500 kg/m³)
+HALF = 0.0175  #: m, half edge of the test box (a 3.5 cm cube; the default object mass is 0.1 kg)
 LIFT_TRIALS = 2
 SIM_MODULES = ("cmt_plugins.simulators.sapien_sim", "cmt_plugins.simulators.geometry")
 
@@ -180,7 +180,7 @@ HEAVY_DENSITY = 4000.0  #: kg/m³: the 3.5 cm test box weighs 171 g
 def test_sapien_pinch_holds_a_heavy_box(hand_name):
     """In SAPIEN the squeeze presses hard enough to hold 171 g in every gravity direction.
 
-    Holding it by friction (μ = 0.5) needs about 1.7 N of normal force per fingertip. This
+    Holding it by friction (μ = 0.6) needs about 1.4 N of normal force per fingertip. This
     fails when the joint drives cannot pass their torque on to the contact (light finger
     links without armature: every hand pressed with about 1 N and dropped the box).
     SAPIEN only: the geometry backend's 10 N bound on the total normal force rejects some
@@ -188,7 +188,7 @@ def test_sapien_pinch_holds_a_heavy_box(hand_name):
     if "sapien" not in SIMULATORS or not registry().simulator_spec("sapien").available()[0]:
         pytest.skip("sapien not available")
     hand, pg = _pinch_or_skip(hand_name, "sapien")
-    sim = registry().load_simulator("sapien", density=HEAVY_DENSITY)
+    sim = registry().load_simulator("sapien", mass=None, density=HEAVY_DENSITY)
     r = sim.evaluate(hand, pg.pose, box_mesh(HALF), protocol="six_directions", seed=0)[0]
     assert r.error is None, r.error
     assert r.success, f"{hand_name} should hold a 171 g box: outcomes {r.outcomes}, displacements {r.displacements}"

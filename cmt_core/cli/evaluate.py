@@ -5,7 +5,10 @@ from __future__ import annotations
 import json
 import sys
 
+from ..sim.physics import DEFAULT_PRESET, PRESET_NAMES
 from ._common import add_parser, declare_outputs, print_json, print_table
+
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
 
 def register(sub) -> None:
@@ -17,13 +20,22 @@ def register(sub) -> None:
         description=(
             "Evaluate every grasp of a grasp file (DESIGN.md §8) in a simulator. Protocols: 'lift' "
             "(squeeze, gravity, raise 10 cm, hold 60 steps; 10 randomly rotated trials per grasp; the "
-            "paper's SR) and 'six_directions' (gravity along ±x, ±y, ±z, all six must hold). The default "
-            "simulator is the available one of highest priority (see `cmt simulators`)."
+            "paper's SR) and 'six_directions' (gravity along ±x, ±y, ±z, all six must hold). The object's "
+            "mass, friction and the test limits come from a preset (default 'cmt': the paper's lift with a "
+            "0.1 kg object and friction 0.6; see docs/simulation.md), a --protocol-config TOML file, and "
+            "--mass/--density/--friction. An object mesh that is a folder of convex hull meshes, or an OBJ "
+            "of several convex bodies, is simulated with those pieces as they are. The default simulator "
+            "is the available one of highest priority (see `cmt simulators`)."
         ),
     )
     p.add_argument("--grasps", required=True, metavar="FILE", help="grasp file (JSON, DESIGN.md §8)")
     p.add_argument("--simulator", metavar="NAME", help="registered simulator (default: best available)")
-    p.add_argument("--protocol", default="lift", choices=["lift", "six_directions"], help="evaluation protocol (default: lift)")
+    p.add_argument("--protocol", choices=["lift", "six_directions"], help="evaluation protocol (default: the preset's; lift for 'cmt')")
+    p.add_argument("--preset", choices=list(PRESET_NAMES), help=f"named protocol and object physics (default {DEFAULT_PRESET}; docs/simulation.md)")
+    p.add_argument("--protocol-config", metavar="FILE", help="TOML file: preset = ..., [object] mass/density/friction, [test] limits")
+    p.add_argument("--mass", type=float, metavar="KG", help="fixed object mass in kg (preset 'cmt': 0.1)")
+    p.add_argument("--density", type=float, metavar="KG_M3", help="object density in kg/m³; the mass then follows the volume")
+    p.add_argument("--friction", type=float, metavar="MU", help="hand-object friction coefficient (preset 'cmt': 0.6)")
     p.add_argument("--trials", type=int, metavar="N", help="trials per grasp for 'lift' (default 10)")
     p.add_argument("--seed", type=int, default=0, help="seed of the trial rotations (default 0)")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes (spawn) over grasps")
@@ -36,23 +48,66 @@ def register(sub) -> None:
 
 
 def load_object_mesh(grasp_set):
-    """The grasp file's object mesh, scaled, as a ``trimesh.Trimesh`` (metres)."""
-    import trimesh
+    """The grasp file's object mesh, scaled, as a ``trimesh.Trimesh`` (metres).
 
+    The mesh may be a folder of meshes (pieces) or an OBJ of several bodies; when every
+    piece is convex, the pieces ride along in ``mesh.metadata["convex_pieces"]`` and the
+    physics uses them as they are (no second decomposition).
+    """
     from ..errors import GraspFileError, MeshError
 
     path = grasp_set.object_path()
     if path is None:
         raise GraspFileError(f"{grasp_set.path}: the grasp file names no object mesh ('object': {{'mesh': ...}})")
-    if not path.is_file():
-        raise MeshError(f"object mesh {path} (named by {grasp_set.path}) does not exist")
+    return load_mesh_with_pieces(path, float(grasp_set.object_scale), named_by=str(grasp_set.path))
+
+
+def load_mesh_with_pieces(path, scale: float = 1.0, named_by: str | None = None):
+    """A mesh file, a multi-body OBJ or a folder of meshes as one ``trimesh.Trimesh``, scaled,
+    with its convex pieces in ``metadata["convex_pieces"]`` when it is made of convex pieces."""
+    from pathlib import Path
+
+    import numpy as np
+    import trimesh
+
+    from ..errors import MeshError
+    from ..sim.object_geometry import PIECES_KEY
+    from ..sim.pieces import all_convex, obj_bodies
+
+    path = Path(path)
+    by = f" (named by {named_by})" if named_by else ""
+    if path.is_dir():
+        files = sorted(f for f in path.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
+        if not files:
+            raise MeshError(f"object folder {path}{by} holds no mesh files ({', '.join(MESH_SUFFIXES)})")
+        pieces = [_read(f) for f in files]
+        mesh = pieces[0].copy() if len(pieces) == 1 else trimesh.util.concatenate(pieces)
+    elif path.is_file():
+        mesh = _read(path)
+        pieces = []
+        if path.suffix.lower() == ".obj":
+            try:
+                pieces = obj_bodies(path)
+            except (OSError, ValueError, IndexError):
+                pieces = []  # an OBJ this reader cannot split: the mesh alone, as before
+    else:
+        raise MeshError(f"object mesh {path}{by} does not exist")
+    if scale != 1.0:
+        mesh.apply_scale(scale)
+    if len(pieces) > 1 and all_convex(pieces):
+        mesh.metadata[PIECES_KEY] = [np.asarray(p.vertices, dtype=np.float64) * scale for p in pieces]
+    return mesh
+
+
+def _read(path):
+    import trimesh
+
+    from ..errors import MeshError
+
     try:
-        mesh = trimesh.load(str(path), force="mesh")
+        return trimesh.load(str(path), force="mesh")
     except Exception as exc:
         raise MeshError(f"cannot read object mesh {path}: {exc}") from exc
-    if grasp_set.object_scale != 1.0:
-        mesh.apply_scale(float(grasp_set.object_scale))
-    return mesh
 
 
 def run(args) -> int:
@@ -60,13 +115,13 @@ def run(args) -> int:
     from ..grasp_file import atomic_write_text, load_grasp_file
     from ..plugins import build_registry
     from ..sim.parallel import EvaluationJob, evaluate_parallel
-    from ..sim.protocols import get_protocol
     from ..sim.result import summarize
 
     if args.workers < 1:
         raise CmtError("--workers must be at least 1")
     try:
-        get_protocol(args.protocol, args.trials)
+        preset = resolve_preset(args)
+        protocol = preset.make_protocol()
     except ValueError as exc:
         raise CmtError(str(exc)) from exc
     registry = build_registry()
@@ -77,13 +132,16 @@ def run(args) -> int:
     hand = registry.load_hand(grasp_set.hand)
     poses = grasp_set.poses(hand)
     mesh = load_object_mesh(grasp_set)
-    job = EvaluationJob(hand=hand.name, simulator=spec.name, protocol=args.protocol, seed=args.seed, trials=args.trials)
+    job = EvaluationJob(
+        hand=hand.name, simulator=spec.name, protocol=protocol.name, seed=args.seed, trials=protocol.trials,
+        simulator_options=simulator_options(spec, preset), protocol_options=changed_limits(protocol),
+    )
 
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=poses.shape[0], desc=f"{spec.name}/{args.protocol}", unit="grasp", file=sys.stderr)
+        bar = tqdm(total=poses.shape[0], desc=f"{spec.name}/{protocol.name}", unit="grasp", file=sys.stderr)
     try:
         results = evaluate_parallel(
             registry,
@@ -106,9 +164,10 @@ def run(args) -> int:
         "object": str(grasp_set.object_path()),
         "object_scale": grasp_set.object_scale,
         "simulator": spec.name,
-        "protocol": args.protocol,
+        "protocol": protocol.name,
         "seed": args.seed,
-        "trials": args.trials,
+        "trials": protocol.trials,
+        "parameters": preset.describe() | {"protocol": protocol.to_dict() | {"name": protocol.name, "trials": protocol.trials}},
         "summary": summary,
         "results": [r.to_dict() for r in results],
     }
@@ -117,7 +176,7 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
         return 0
-    print_table([_summary_row(spec.name, args.protocol, summary)], ["SR", "trial SR", "simulator", "protocol", "grasps", "pen mm (mean/max)", "coverage", "errors"])
+    print_table([_summary_row(spec.name, protocol.name, summary)], ["SR", "trial SR", "simulator", "protocol", "grasps", "pen mm (mean/max)", "coverage", "errors"])
     errors = [(i, r.error) for i, r in enumerate(results) if r.error]
     for i, err in errors[:5]:
         print(f"grasp #{i}: error: {err}")
@@ -126,6 +185,60 @@ def run(args) -> int:
     if args.out:
         print(f"results written to {args.out}")
     return 0
+
+
+def changed_limits(protocol) -> dict:
+    """The fields of ``protocol`` that differ from its kind's defaults (empty for a plain
+    protocol, which simulators then get by name)."""
+    from ..sim.protocols import get_protocol
+
+    default = get_protocol(protocol.name).to_dict()
+    return {k: v for k, v in protocol.to_dict().items() if k not in ("name", "trials") and default.get(k) != v}
+
+
+def simulator_options(spec, preset) -> dict:
+    """The preset's object physics as options, for a simulator whose loader takes them.
+
+    A third-party loader without ``mass``/``density``/``friction`` (nor ``**options``) runs
+    with its own values; a note says so."""
+    import inspect
+
+    opts = preset.object.options()
+    try:
+        params = inspect.signature(spec.loader).parameters.values()
+    except (TypeError, ValueError):
+        return opts
+    if any(p.kind is p.VAR_KEYWORD for p in params) or set(opts) <= {p.name for p in params}:
+        return opts
+    print(f"cmt evaluate: simulator {spec.name!r} takes no mass/density/friction options; it uses its own", file=sys.stderr)
+    return {}
+
+
+def resolve_preset(args):
+    """The :class:`~cmt_core.sim.physics.Preset` the options ask for: ``--protocol-config`` or
+    ``--preset`` (default 'cmt'), then ``--protocol``, ``--trials``, ``--mass``, ``--density``
+    and ``--friction`` on top."""
+    from dataclasses import replace
+
+    from ..sim.physics import get_preset, load_protocol_config
+
+    if args.protocol_config and args.preset:
+        raise ValueError("give --preset or --protocol-config (which may name a preset), not both")
+    preset = load_protocol_config(args.protocol_config) if args.protocol_config else get_preset(args.preset or DEFAULT_PRESET)
+    if args.protocol and args.protocol != preset.protocol:
+        preset = replace(preset, protocol=args.protocol, limits={}, name=f"{preset.name}+{args.protocol}")
+    if args.trials is not None:
+        preset = replace(preset, trials=args.trials)
+    if args.mass is not None and args.density is not None:
+        raise ValueError("give --mass (kg) or --density (kg/m³), not both")
+    obj = preset.object
+    if args.mass is not None:
+        obj = replace(obj, mass=args.mass)
+    if args.density is not None:
+        obj = replace(obj, mass=None, density=args.density)
+    if args.friction is not None:
+        obj = replace(obj, friction=args.friction)
+    return replace(preset, object=obj)
 
 
 def _fmt(x, spec: str) -> str:

@@ -7,11 +7,14 @@ Every simulator plugin returns an object with this interface (:class:`Simulator`
 - ``hand``: a :class:`~cmt_core.hands.model.HandModel`;
 - ``poses``: (B, 9 + D) grasp poses of ``hand`` in the object frame (metres);
 - ``mesh``: a ``trimesh.Trimesh`` in metres, object-centred;
-- ``protocol``: ``"lift"`` or ``"six_directions"`` (:mod:`cmt_core.sim.protocols`);
+- ``protocol``: ``"lift"`` or ``"six_directions"``, or a protocol object with changed limits
+  (:func:`cmt_core.sim.protocols.get_protocol`); the object's mass and friction are options
+  of the simulator itself (:mod:`cmt_core.sim.physics`);
 - ``seed``: draws the trial rotations; the same seed gives the same verdicts;
 - ``trials``: overrides lift's 10 trials.
 
-It returns B :class:`~cmt_core.sim.result.GraspResult` in the order of ``poses``. Misuse of the
+It returns B :class:`~cmt_core.sim.result.GraspResult` in the order of ``poses``, each with
+the ``parameters`` it ran with. Misuse of the
 API (unknown protocol, poses of the wrong width) raises; anything that goes wrong with one
 grasp or with the object (a NaN pose, a mesh that cannot be decomposed, an engine error)
 becomes an error result and the batch carries on.
@@ -56,9 +59,22 @@ class GraspSimulator(abc.ABC):
 
     name: str = "simulator"
 
-    def __init__(self, *, max_penetration: float = DEFAULT_MAX_PENETRATION, density: float | None = None):
+    def __init__(
+        self,
+        *,
+        max_penetration: float = DEFAULT_MAX_PENETRATION,
+        density: float | None = None,
+        mass: float | None = None,
+        friction: float | None = None,
+    ):
+        from .physics import ObjectPhysics
+
         self.max_penetration = float(max_penetration)
         self.density = float(DEFAULT_DENSITY if density is None else density)
+        self.mass = None if mass is None else float(mass)  #: kg, fixed object mass (None: density)
+        self.friction = None if friction is None else float(friction)
+        if friction is not None:
+            ObjectPhysics(mass=self.mass, density=self.density, friction=self.friction)  # validates
         self._objects: dict[str, Any] = {}
 
     # ------------------------------------------------------------------ backend hooks
@@ -71,7 +87,8 @@ class GraspSimulator(abc.ABC):
         """Evaluate one (1, 9 + D) pose; raise on failure (the loop records it)."""
 
     # ------------------------------------------------------------------ the batch loop
-    def evaluate(self, hand, poses: Tensor, mesh, protocol: str = "lift", seed: int = 0, trials: int | None = None) -> list[GraspResult]:
+    def evaluate(self, hand, poses: Tensor, mesh, protocol="lift", seed: int = 0, trials: int | None = None) -> list[GraspResult]:
+        """``protocol``: a name or a protocol object (:func:`~cmt_core.sim.protocols.get_protocol`)."""
         proto = get_protocol(protocol, trials)
         poses = torch.as_tensor(poses)
         if poses.ndim == 1:
@@ -86,7 +103,9 @@ class GraspSimulator(abc.ABC):
             geometry, prepared = self._object(mesh)
         except Exception as exc:  # a bad object fails every grasp, with the reason
             why = f"object cannot be simulated: {_describe(exc)}"
-            return [GraspResult.failure(why, **tag) for _ in range(poses.shape[0])]
+            params = self.parameters(proto)
+            return [GraspResult.failure(why, **tag, parameters=params) for _ in range(poses.shape[0])]
+        tag["parameters"] = self.parameters(proto, geometry)
         results = []
         for i in range(poses.shape[0]):
             pose = poses[i : i + 1]
@@ -97,20 +116,35 @@ class GraspSimulator(abc.ABC):
                 res = self.evaluate_grasp(hand, pose, geometry, prepared, proto, int(seed))
             except Exception as exc:
                 res = GraspResult.failure(_describe(exc), **tag, traceback=traceback.format_exc(limit=6))
+            if not res.parameters:
+                res.parameters = tag["parameters"]
             results.append(res)
         return results
 
     def _object(self, mesh):
         """ObjectGeometry and prepared backend data, cached per mesh content."""
         check_mesh(mesh)
-        key = f"{mesh_digest(mesh)}-{self.density}"
+        key = f"{mesh_digest(mesh)}-{self.density}-{self.mass}"
         if key not in self._objects:
-            geometry = ObjectGeometry(mesh, density=self.density)
+            geometry = ObjectGeometry(mesh, density=self.density, mass=self.mass)
             self._objects = {key: (geometry, self.prepare_object(geometry))}  # keep one object
         return self._objects[key]
 
     # ------------------------------------------------------------------ helpers for backends
-    def finish(self, *, outcomes: list[bool], displacements: list[float | None], measures: dict, contacts: int, protocol: Protocol, seed: int, extras: dict) -> GraspResult:
+    def parameters(self, protocol, geometry: ObjectGeometry | None = None) -> dict:
+        """JSON-ready record of what a result was run with: the protocol's every field and the
+        object's physics (mass used, how it was set, density, friction, penetration limit)."""
+        obj = {
+            "mass_setting": self.mass,
+            "density_setting": self.density,
+            "friction": self.friction,
+            "max_penetration": self.max_penetration,
+        }
+        if geometry is not None:
+            obj.update(mass=geometry.mass, mass_source=geometry.mass_source, volume=geometry.volume)
+        return {"protocol": protocol.to_dict() | {"name": protocol.name, "trials": protocol.trials}, "object": obj}
+
+    def finish(self, *, outcomes: list[bool], displacements: list[float | None], measures: dict, contacts: int, protocol: Protocol, seed: int, extras: dict, geometry: ObjectGeometry | None = None) -> GraspResult:
         """Apply the penetration gate and the protocol's verdict to raw per-trial outcomes."""
         pen_ok = measures["penetration"] <= self.max_penetration
         final = [bool(o) and pen_ok for o in outcomes]
@@ -123,6 +157,7 @@ class GraspSimulator(abc.ABC):
             penetration_object_in_hand=measures["penetration_object_in_hand"],
         )
         return GraspResult(
+            parameters=self.parameters(protocol, geometry),
             success=protocol.verdict(final),
             success_rate=float(sum(final) / len(final)) if final else 0.0,
             outcomes=final,

@@ -26,7 +26,8 @@ from ..errors import MeshError
 COVERAGE_BAND = 0.002  #: m, the paper's ±2 mm contact band
 OBJECT_SAMPLES = 2048  #: object surface samples tested against the hand for penetration
 MAX_OBJECT_SIZE = 2.0  #: m; a bigger object is almost surely in millimetres
-DEFAULT_DENSITY = 500.0  #: kg/m³, the object density of both backends (see the plugins)
+DEFAULT_DENSITY = 500.0  #: kg/m³, object density when no fixed mass is given (see :mod:`.physics`)
+PIECES_KEY = "convex_pieces"  #: ``mesh.metadata`` key: (V_k, 3) vertex arrays of given convex pieces
 
 
 def check_mesh(mesh) -> None:
@@ -56,11 +57,23 @@ def check_mesh(mesh) -> None:
 
 
 def mesh_digest(mesh) -> str:
-    """Content hash of a mesh (vertices as float64 and faces as int64), hex."""
+    """Content hash of a mesh (vertices as float64 and faces as int64, and its given convex
+    pieces when ``mesh.metadata`` has them), hex."""
     h = hashlib.sha1()
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    for piece in given_pieces(mesh) or []:
+        h.update(np.ascontiguousarray(piece, dtype=np.float64).tobytes())
     return h.hexdigest()
+
+
+def given_pieces(mesh) -> list[np.ndarray] | None:
+    """The convex pieces the user gave with ``mesh`` (``mesh.metadata[PIECES_KEY]``), or None."""
+    meta = getattr(mesh, "metadata", None) or {}
+    pieces = meta.get(PIECES_KEY)
+    if not pieces:
+        return None
+    return [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in pieces]
 
 
 @dataclass
@@ -79,11 +92,12 @@ class SurfaceQuery:
 class ObjectGeometry:
     """A validated object mesh (metres, object frame) with the queries the backends need.
 
-    ``density`` (kg/m³) gives ``mass``; the volume is the mesh's when it is watertight and
-    its convex hull's otherwise (an over-estimate, stated in :attr:`volume_source`).
+    ``mass`` (kg) fixes the mass whatever the size; without it ``density`` (kg/m³) times the
+    volume gives it. The volume is the mesh's when it is watertight and its convex hull's
+    otherwise (an over-estimate, stated in :attr:`volume_source`).
     """
 
-    def __init__(self, mesh, density: float = DEFAULT_DENSITY):
+    def __init__(self, mesh, density: float = DEFAULT_DENSITY, mass: float | None = None):
         check_mesh(mesh)
         self.mesh = mesh
         self.digest = mesh_digest(mesh)
@@ -97,8 +111,15 @@ class ObjectGeometry:
         self.volume = abs(float(solid.volume))
         if self.volume < 1e-12:
             raise MeshError("the object mesh encloses no volume; it cannot be simulated")
-        self.density = float(density)
-        self.mass = self.volume * self.density
+        if mass is None:
+            self.density = float(density)
+            self.mass = self.volume * self.density
+            self.mass_source = "density"
+        else:
+            self.mass = float(mass)
+            self.density = self.mass / self.volume  #: kg/m³, the density that gives ``mass``
+            self.mass_source = "fixed"
+        self.pieces = given_pieces(mesh)  #: the user's convex pieces, or None
         self.centre_of_mass = np.asarray(solid.center_mass, dtype=np.float64)
         self.scale = float(np.linalg.norm(mesh.extents))  #: m, bounding-box diagonal
         self.bounds = np.asarray(mesh.bounds, dtype=np.float64)

@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 import torch
 
+from .object_geometry import given_pieces
 from .result import GraspResult
 
 DEFAULT_CHUNK = 4  #: grasps per task (progress granularity, load balance)
@@ -32,8 +33,18 @@ class EvaluationJob:
     protocol: str = "lift"
     seed: int = 0
     trials: int | None = None
-    simulator_options: dict = field(default_factory=dict)
+    simulator_options: dict = field(default_factory=dict)  #: e.g. mass, density, friction (:mod:`.physics`)
     hand_options: dict = field(default_factory=dict)
+    protocol_options: dict = field(default_factory=dict)  #: protocol field overrides (:func:`.protocols.get_protocol`)
+
+    def protocol_arg(self):
+        """What ``simulator.evaluate`` gets as ``protocol``: the name, or the protocol object
+        when there are overrides (simulators written for names keep working without them)."""
+        if not self.protocol_options:
+            return self.protocol
+        from .protocols import get_protocol
+
+        return get_protocol(self.protocol, self.trials, **self.protocol_options)
 
 
 def plugin_modules(registry) -> list[str]:
@@ -67,7 +78,7 @@ def evaluate_chunked(
     poses: torch.Tensor,
     mesh,
     *,
-    protocol: str = "lift",
+    protocol="lift",
     seed: int = 0,
     trials: int | None = None,
     chunk: int = DEFAULT_CHUNK,
@@ -87,14 +98,18 @@ def evaluate_chunked(
 _WORKER: dict = {}
 
 
-def _worker_init(modules: list[str], job: EvaluationJob, vertices: np.ndarray, faces: np.ndarray) -> None:
+def _worker_init(modules: list[str], job: EvaluationJob, vertices: np.ndarray, faces: np.ndarray, pieces=None) -> None:
     import trimesh
+
+    from .object_geometry import PIECES_KEY
 
     torch.set_num_threads(1)  # one process per core
     registry = rebuild_registry(modules)
     _WORKER["hand"] = registry.load_hand(job.hand, **job.hand_options)
     _WORKER["simulator"] = registry.load_simulator(job.simulator, **job.simulator_options)
     _WORKER["mesh"] = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    if pieces:
+        _WORKER["mesh"].metadata[PIECES_KEY] = pieces
     _WORKER["job"] = job
 
 
@@ -103,7 +118,7 @@ def _worker_run(task: tuple[int, np.ndarray]) -> tuple[int, list[GraspResult]]:
     job: EvaluationJob = _WORKER["job"]
     hand = _WORKER["hand"]
     res = _WORKER["simulator"].evaluate(
-        hand, torch.as_tensor(poses, dtype=hand.dtype), _WORKER["mesh"], protocol=job.protocol, seed=job.seed, trials=job.trials
+        hand, torch.as_tensor(poses, dtype=hand.dtype), _WORKER["mesh"], protocol=job.protocol_arg(), seed=job.seed, trials=job.trials
     )
     return start, res
 
@@ -126,7 +141,7 @@ class EvaluationPool:
         self._pool = ctx.Pool(
             processes=self.workers,
             initializer=_worker_init,
-            initargs=(plugin_modules(registry), job, np.asarray(mesh.vertices), np.asarray(mesh.faces)),
+            initargs=(plugin_modules(registry), job, np.asarray(mesh.vertices), np.asarray(mesh.faces), given_pieces(mesh)),
         )
 
     def warm_up(self) -> None:
@@ -189,7 +204,7 @@ def evaluate_parallel(
         hand = hand if hand is not None else registry.load_hand(job.hand, **job.hand_options)
         sim = simulator if simulator is not None else registry.load_simulator(job.simulator, **job.simulator_options)
         return evaluate_chunked(
-            sim, hand, poses.to(hand.dtype), mesh, protocol=job.protocol, seed=job.seed, trials=job.trials, chunk=chunk, progress=progress
+            sim, hand, poses.to(hand.dtype), mesh, protocol=job.protocol_arg(), seed=job.seed, trials=job.trials, chunk=chunk, progress=progress
         )
     n_tasks = -(-B // chunk)
     with EvaluationPool(registry, job, mesh, workers=min(workers, n_tasks), chunk=chunk) as pool:

@@ -39,14 +39,30 @@ STEP_DT = 1.0 / 60.0  #: s, one protocol step (IsaacGym's default control rate)
 
 
 @dataclass(frozen=True)
-class LiftProtocol:
+class _TestLimits:
+    """Fields every protocol shares (metres, seconds of 1/60 s steps, m/s²)."""
+
+    squeeze_steps: int = 15  #: steps of closing onto the object before gravity is on
+    hold_steps: int = 60  #: steps held (after the raise, for lift)
+    max_displacement: float = 0.02  #: m, object motion relative to the hand
+    max_rotation: float | None = None  #: rad, object rotation relative to the hand; None: not checked
+    gravity: float = GRAVITY  #: m/s², the weight's acceleration along the trial's direction
+    contact_at_end: bool = False  #: a trial also needs a hand link touching the object at its end
+    squeeze_select: float = 0.005  #: m, hand points this close to the object are squeezed
+    squeeze_push: float = 0.002  #: m, how far the squeeze moves them towards the object
+
+    def to_dict(self) -> dict:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class LiftProtocol(_TestLimits):
     name: str = "lift"
     trials: int = 10
-    squeeze_steps: int = 15  #: steps of closing onto the object before gravity is on
     lift_height: float = 0.10  #: m the hand is raised
     lift_steps: int = 30  #: steps the raise takes (0.5 s, 0.2 m/s)
-    hold_steps: int = 60  #: steps held after the raise
-    max_displacement: float = 0.02  #: m, object motion relative to the hand
     success_fraction: float = 0.5  #: ``success`` when ``success_rate`` reaches this
 
     def verdict(self, outcomes: list[bool]) -> bool:
@@ -54,14 +70,11 @@ class LiftProtocol:
 
 
 @dataclass(frozen=True)
-class SixDirectionsProtocol:
+class SixDirectionsProtocol(_TestLimits):
     name: str = "six_directions"
     trials: int = 6  #: always six: ±x, ±y, ±z
-    squeeze_steps: int = 15
     lift_height: float = 0.0  #: the hand stays fixed
     lift_steps: int = 0
-    hold_steps: int = 60
-    max_displacement: float = 0.02
 
     def verdict(self, outcomes: list[bool]) -> bool:
         return len(outcomes) == 6 and all(outcomes)
@@ -75,25 +88,52 @@ SIX_DIRECTIONS = np.array(
 )
 
 
-def get_protocol(name: str, trials: int | None = None) -> Protocol:
-    """The protocol called ``name``, with ``trials`` overriding lift's 10 trials.
+def get_protocol(name, trials: int | None = None, **limits) -> Protocol:
+    """The protocol called ``name`` (or a protocol object), with ``trials`` overriding lift's
+    10 trials and ``limits`` overriding its other fields (:class:`LiftProtocol`,
+    :class:`SixDirectionsProtocol`).
 
     ``six_directions`` always has six trials; asking for another number is an error.
     """
+    from dataclasses import fields, replace
+
+    if isinstance(name, (LiftProtocol, SixDirectionsProtocol)):
+        base, name = name, name.name
+    elif name == "lift":
+        base = LiftProtocol()
+    elif name == "six_directions":
+        base = SixDirectionsProtocol()
+    else:
+        raise ValueError(f"unknown protocol {name!r}; choose one of {', '.join(PROTOCOL_NAMES)}")
+    known = {f.name for f in fields(base)} - {"name", "trials"}
+    unknown = sorted(set(limits) - known)
+    if unknown:
+        raise ValueError(f"unknown {name} protocol setting(s) {unknown}; known: {', '.join(sorted(known))}")
     if name == "lift":
-        if trials is None:
-            return LiftProtocol()
-        if int(trials) < 1:
+        if trials is not None and int(trials) < 1:
             raise ValueError(f"lift needs at least one trial, got trials={trials}")
-        return LiftProtocol(trials=int(trials))
-    if name == "six_directions":
-        if trials not in (None, 6):
-            raise ValueError(
-                f"six_directions always runs 6 trials (gravity along ±x, ±y, ±z); got trials={trials}. "
-                "Leave trials unset, or use protocol='lift' for a chosen number of trials."
-            )
-        return SixDirectionsProtocol()
-    raise ValueError(f"unknown protocol {name!r}; choose one of {', '.join(PROTOCOL_NAMES)}")
+        if trials is not None:
+            limits["trials"] = int(trials)
+    elif trials not in (None, 6):
+        raise ValueError(
+            f"six_directions always runs 6 trials (gravity along ±x, ±y, ±z); got trials={trials}. "
+            "Leave trials unset, or use protocol='lift' for a chosen number of trials."
+        )
+    out = replace(base, **limits) if limits else base
+    _check_limits(out)
+    return out
+
+
+def _check_limits(p: Protocol) -> None:
+    for field_name in ("max_displacement", "gravity", "squeeze_select", "squeeze_push", "lift_height"):
+        v = getattr(p, field_name)
+        if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            raise ValueError(f"protocol setting {field_name} must be a finite number >= 0, got {v!r}")
+    if p.max_rotation is not None and not (np.isfinite(p.max_rotation) and p.max_rotation > 0):
+        raise ValueError(f"protocol setting max_rotation must be > 0 rad (or unset), got {p.max_rotation!r}")
+    for field_name in ("hold_steps", "squeeze_steps", "lift_steps"):
+        if int(getattr(p, field_name)) < 0:
+            raise ValueError(f"protocol setting {field_name} must be >= 0")
 
 
 def rotation_taking(a: np.ndarray, b: np.ndarray) -> np.ndarray:

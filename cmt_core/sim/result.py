@@ -42,13 +42,14 @@ class GraspResult:
     protocol: str = ""
     seed: int = 0
     extras: dict[str, Any] = field(default_factory=dict)  #: backend-specific JSON-ready details
+    parameters: dict[str, Any] = field(default_factory=dict)  #: protocol and object physics it ran with
 
     @property
     def trials(self) -> int:
         return len(self.outcomes)
 
     @classmethod
-    def failure(cls, error: str, *, simulator: str = "", protocol: str = "", seed: int = 0, **extras) -> "GraspResult":
+    def failure(cls, error: str, *, simulator: str = "", protocol: str = "", seed: int = 0, parameters: dict | None = None, **extras) -> "GraspResult":
         """The result of a grasp that could not be evaluated."""
         return cls(
             success=False,
@@ -63,6 +64,7 @@ class GraspResult:
             protocol=protocol,
             seed=seed,
             extras=dict(extras),
+            parameters=dict(parameters or {}),
         )
 
     def to_dict(self) -> dict:
@@ -77,6 +79,7 @@ class GraspResult:
         out["contacts"] = int(self.contacts)
         out["seed"] = int(self.seed)
         out["extras"] = _jsonable(self.extras)
+        out["parameters"] = _jsonable(self.parameters)
         return out
 
     @classmethod

@@ -83,11 +83,12 @@ def _part_balanced_weights(mask: Tensor, parts: Tensor) -> Tensor:
     return torch.where(mask, 1.0 / per_point.clamp_min(1.0), torch.zeros_like(per_point))
 
 
-def squeeze_joints(hand, poses: Tensor, geometry) -> SqueezeResult:
+def squeeze_joints(hand, poses: Tensor, geometry, select: float = SELECT_DISTANCE, push: float = PUSH_DISTANCE) -> SqueezeResult:
     """Squeezed joint targets for (B, 9 + D) object-frame ``poses``.
 
-    ``geometry``: a :class:`~cmt_core.sim.object_geometry.ObjectGeometry`. Grasps with no
-    selected point keep their joints.
+    ``geometry``: a :class:`~cmt_core.sim.object_geometry.ObjectGeometry`. ``select`` and
+    ``push`` (m) replace ``SELECT_DISTANCE`` and ``PUSH_DISTANCE`` (a protocol's
+    ``squeeze_select`` / ``squeeze_push``). Grasps with no selected point keep their joints.
     """
     poses = poses.detach()
     B = poses.shape[0]
@@ -99,8 +100,8 @@ def squeeze_joints(hand, poses: Tensor, geometry) -> SqueezeResult:
     targets = np.zeros_like(pts)
     mask = np.zeros(pts.shape[:2], dtype=bool)
     for b in range(B):
-        q = geometry.query(pts[b], max_distance=SELECT_DISTANCE)
-        near = np.isfinite(q.distance) & (q.distance < SELECT_DISTANCE)
+        q = geometry.query(pts[b], max_distance=select)
+        near = np.isfinite(q.distance) & (q.distance < select)
         to_closest = q.closest - pts[b]
         dist = np.linalg.norm(to_closest, axis=1, keepdims=True)
         outside = (q.distance > 1e-4)[:, None]
@@ -108,7 +109,7 @@ def squeeze_joints(hand, poses: Tensor, geometry) -> SqueezeResult:
         u = np.nan_to_num(u)
         facing = np.einsum("ij,ij->i", nrm[b], u) > FACING_COS
         mask[b] = near & facing
-        targets[b] = pts[b] + PUSH_DISTANCE * u
+        targets[b] = pts[b] + push * u
 
     selected = mask.sum(axis=1)
     if not selected.any():
@@ -129,7 +130,7 @@ def squeeze_joints(hand, poses: Tensor, geometry) -> SqueezeResult:
     with torch.no_grad():
         moved = hand.forward(torch.cat([root, joints + _FD_STEP * direction], dim=1)).surface_points
         rate = ((moved - state.surface_points).norm(dim=-1) * w).sum(1) / w.sum(1).clamp_min(1e-12) / _FD_STEP  # (B,)
-        step = torch.where(rate > 1e-9, PUSH_DISTANCE / rate.clamp_min(1e-9), torch.zeros_like(rate))
+        step = torch.where(rate > 1e-9, push / rate.clamp_min(1e-9), torch.zeros_like(rate))
         delta = (direction * step[:, None]).clamp(-MAX_JOINT_STEP, MAX_JOINT_STEP)
         ok = (m.sum(1) > 0) & (gnorm[:, 0] > 1e-12)
         delta = torch.where(ok[:, None], delta, torch.zeros_like(delta))

@@ -31,6 +31,6 @@ def cmt_register_simulators(register):
             loader=load,
             available=available,
             priority=PRIORITY,
-            summary="static force closure: contacts, friction pyramids (mu=0.5), one LP per gravity direction",
+            summary="static force closure: contacts, friction pyramids (mu=0.6, 0.1 kg by default), one LP per gravity direction",
         )
     )

@@ -17,7 +17,7 @@ hand's contacts could hold the object against gravity along that trial's directi
   ``c_i`` with the object's outward normal ``n_i`` there. Contacts are thinned to one per
   ``cluster_size`` (3 mm) voxel and at most ``max_contacts`` (64) by farthest-point sampling.
 - **friction**: soft-finger contacts (Murray, Li & Sastry 1994, §5.2): Coulomb friction of
-  coefficient ``friction`` (μ = 0.5) plus torsional friction about the normal up to
+  coefficient ``friction`` (μ = 0.6, :mod:`cmt_core.sim.physics`) plus torsional friction about the normal up to
   ``γ f_n`` with ``γ = torsional_friction`` = (2/3) μ a for a uniformly pressed contact patch
   of radius a = 4 mm (1.33 mm). The cone is linearised by its generators, each with unit
   normal force: ``cone_edges`` (8) friction edges ``e_ik = −n_i + μ(cos φ_k t1 + sin φ_k t2)``
@@ -27,42 +27,54 @@ hand's contacts could hold the object against gravity along that trial's directi
   torque about the line through its contacts, which real fingertips do; with sparse hand
   samples (one contact point per fingertip) every such pinch was rejected.
 - **balance**: ``Σ f_i + m G g = 0`` and ``Σ (c_i − x_com) × f_i = 0`` (torques about the
-  centre of mass; rows scaled by the object size), with ``m = volume × density``
-  (density 500 kg/m³, G = 9.8 m/s²).
-- **bounded forces**: minimise the total normal force ``Σ λ``; the trial holds when the LP
-  is feasible and that minimum is at most ``max_total_force`` (10 N: a hand's fingers press
-  with a few newtons; the SAPIEN backend's drives press the test box with about 5–9 N per
-  fingertip). The bound rejects contact sets that need large internal forces (nearly
-  degenerate ones) and objects too heavy for the hand.
+  centre of mass; rows scaled by the object size), with ``m`` the fixed ``mass`` (0.1 kg)
+  or ``volume × density`` when ``mass`` is None, and G the protocol's ``gravity`` (9.8 m/s²).
+- **bounded forces** (``force_bound="per_part"``, the default): minimise the largest normal
+  force any one touching canonical part presses with; the trial holds when the LP is
+  feasible and that minimum is at most ``max_part_force`` (8 N: the SAPIEN backend's drives
+  press a fingertip with about 5–9 N). The bound rejects contact sets that need large
+  internal forces (nearly degenerate ones) and objects too heavy for the hand, and lets a
+  hand with more touching parts hold more. ``force_bound="total"`` is the older model: the
+  least total normal force at most ``max_total_force`` (10 N); with the 0.1 kg default mass
+  it rejected the reference box pinches that SAPIEN holds (two fingertips need 12–14 N in
+  total against the box's weight along the faces). Against SAPIEN, see docs/simulation.md
+  (agreement 0.92 on six_directions, 0.88 on lift, on 204 mixed grasps).
 
 A trial counts as held only when, in addition, the grasp's penetration is at most
 ``max_penetration`` (5 mm). The lift's raise is quasi-static here (its acceleration is not
-modelled), and there is no motion, so per-trial displacements are ``None``.
+modelled), and there is no motion, so per-trial displacements are ``None`` and the
+protocol's rotation limit and ``contact_at_end`` have nothing to act on (a held trial keeps
+its contacts by construction).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import torch
 
 from cmt_core.sim.base import DEFAULT_MAX_PENETRATION, GraspSimulator
-from cmt_core.sim.protocols import GRAVITY, gravity_directions
+from cmt_core.sim.physics import DEFAULT_DENSITY, DEFAULT_FRICTION, DEFAULT_MASS
+from cmt_core.sim.protocols import gravity_directions
 from cmt_core.sim.result import GraspResult
 
 
 @dataclass(frozen=True)
 class GeometryConfig:
-    friction: float = 0.5  #: Coulomb coefficient μ
+    friction: float = DEFAULT_FRICTION  #: Coulomb coefficient μ
     cone_edges: int = 8  #: edges of the friction pyramid
     torsional_friction: float = 0.5 * 0.004 * 2 / 3  #: m, γ = (2/3) μ a, patch radius a = 4 mm
     contact_distance: float = 0.002  #: m, hand points this close (or inside) are contacts
     cluster_size: float = 0.003  #: m, voxel size for thinning contacts
     max_contacts: int = 64
-    max_total_force: float = 10.0  #: N, bound on the total normal force
+    force_bound: Literal["per_part", "total"] = "per_part"  #: which normal force is bounded
+    max_part_force: float = 8.0  #: N, bound on the normal force of each touching part ("per_part")
+    max_total_force: float = 10.0  #: N, bound on the total normal force ("total", the older model)
     max_penetration: float = DEFAULT_MAX_PENETRATION  #: m
-    density: float = 500.0  #: kg/m³
+    mass: float | None = DEFAULT_MASS  #: kg, fixed object mass; None: ``density`` × volume
+    density: float = DEFAULT_DENSITY  #: kg/m³
 
 
 class GeometrySimulator(GraspSimulator):
@@ -74,7 +86,7 @@ class GeometrySimulator(GraspSimulator):
         from dataclasses import replace
 
         cfg = replace(config or GeometryConfig(), **overrides)
-        super().__init__(max_penetration=cfg.max_penetration, density=cfg.density)
+        super().__init__(max_penetration=cfg.max_penetration, density=cfg.density, mass=cfg.mass, friction=cfg.friction)
         self.config = cfg
 
     def prepare_object(self, geometry):
@@ -97,11 +109,12 @@ class GeometrySimulator(GraspSimulator):
         parts = sorted({int(p) for p in hand.surface_parts[torch.as_tensor(idx, dtype=torch.long)].tolist()}) if idx.size else []
 
         gdirs = gravity_directions(protocol, seed)
+        labels = hand.surface_parts.cpu().numpy()[idx] if idx.size else np.zeros(0, dtype=np.int64)
         held, forces = [], []
         for g in gdirs:
-            ok, total = self._holds(q.closest[idx], q.normal[idx], geometry, g)
+            ok, need = self._holds(q.closest[idx], q.normal[idx], labels, geometry, g, protocol.gravity)
             held.append(ok)
-            forces.append(total)
+            forces.append(need)
         return self.finish(
             outcomes=held,
             displacements=[None] * len(held),
@@ -109,16 +122,19 @@ class GeometrySimulator(GraspSimulator):
             contacts=len(parts),
             protocol=protocol,
             seed=seed,
+            geometry=geometry,
             extras={
                 "contact_points": int(idx.size),
                 "contact_parts": parts,
-                "min_total_normal_force": forces,  # N per trial; None where infeasible
+                # N per trial, None where infeasible: the least normal force of the most loaded
+                # part ("per_part") or the least total normal force ("total")
+                f"min_{cfg.force_bound}_normal_force": forces,
                 "object_mass": geometry.mass,
                 "gravity_directions": gdirs.tolist(),
             },
         )
 
-    def _holds(self, points: np.ndarray, normals: np.ndarray, geometry, g: np.ndarray) -> tuple[bool, float | None]:
+    def _holds(self, points: np.ndarray, normals: np.ndarray, labels: np.ndarray, geometry, g: np.ndarray, gravity: float) -> tuple[bool, float | None]:
         """Can bounded contact forces at ``points`` balance the weight along ``g``?"""
         from scipy.optimize import linprog
 
@@ -148,14 +164,27 @@ class GeometrySimulator(GraspSimulator):
         G = forces.shape[1]
         length = max(geometry.scale, 1e-3)
         A = np.concatenate([forces.reshape(-1, 3).T, torques.reshape(-1, 3).T / length], axis=0)  # (6, K G)
-        weight = geometry.mass * GRAVITY
+        weight = geometry.mass * float(gravity)
         b = np.concatenate([-weight * np.asarray(g, dtype=np.float64), np.zeros(3)])
         # solve in units of the weight (well scaled whatever the mass)
-        res = linprog(np.ones(K * G), A_eq=A, b_eq=b / weight, bounds=(0, None), method="highs")
+        if cfg.force_bound == "total":
+            res = linprog(np.ones(K * G), A_eq=A, b_eq=b / weight, bounds=(0, None), method="highs")
+            if res.status != 0:
+                return False, None
+            total = float(res.fun) * weight
+            return total <= cfg.max_total_force, total
+        # minimise t, the largest normal force any one part presses with (plus a little of
+        # the total so the solution is well defined): variables (λ, t)
+        parts = np.unique(labels)
+        member = (labels[None, :] == parts[:, None]).astype(np.float64)  # (J, K)
+        A_ub = np.concatenate([np.repeat(member, G, axis=1), -np.ones((parts.size, 1))], axis=1)
+        A_eq = np.concatenate([A, np.zeros((6, 1))], axis=1)
+        cost = np.concatenate([np.full(K * G, 1e-3), [1.0]])
+        res = linprog(cost, A_ub=A_ub, b_ub=np.zeros(parts.size), A_eq=A_eq, b_eq=b / weight, bounds=(0, None), method="highs")
         if res.status != 0:
             return False, None
-        total = float(res.fun) * weight
-        return total <= cfg.max_total_force, total
+        need = float(res.x[-1]) * weight
+        return need <= cfg.max_part_force, need
 
 
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -10,22 +10,27 @@ targets. Per trial ``t`` of the protocol (:mod:`cmt_core.sim.protocols`), a new 
   are real driven joints here); gravity is off for the hand links (the arm stands in for a
   gravity-compensated robot) and all hand links share one collision ignore-group, so the
   hand never collides with itself;
-- the object, a dynamic body made of convex parts (:mod:`.decomposition`), placed at ``R_t``
-  with uniform density and the friction below.
+- the object, a dynamic body made of convex parts (:mod:`.decomposition`: the user's own
+  pieces when given), placed at ``R_t`` with uniform density and the friction below.
 
 Timeline (one protocol step = 1/60 s = ``substeps`` physics steps of ``timestep``):
 ``squeeze_steps`` with gravity off for the object (the fingers close on their squeezed
 targets), then gravity on; ``lift`` raises the arm's target linearly by 10 cm over
 ``lift_steps`` and holds ``hold_steps``; ``six_directions`` holds ``hold_steps`` with the
-hand fixed. The displacement is the motion of the object's origin in the hand root's frame
-between the start and the end of the trial. A trial stops early once that motion exceeds
+hand fixed; gravity is the protocol's ``gravity``. The displacement is the motion of the
+object's origin in the hand root's frame between the start and the end of the trial, the
+rotation the angle the object turned in that frame; a trial holds when the displacement is
+below the protocol's ``max_displacement``, the rotation below ``max_rotation`` (when set) and,
+with ``contact_at_end``, a hand link still touches the object at the end. A trial stops early once that motion exceeds
 ``LOST_DISTANCE`` (10 cm: the object has fallen; its displacement is then the one at that
 moment, and the trial fails).
 
 Constants (:class:`SapienConfig`), and why:
 
-- friction μ = 0.5 (static = dynamic), restitution 0: the same μ as the geometry backend,
-  a rubber-on-plastic value; density 500 kg/m³ (a 3.5 cm box weighs 21 g).
+- object physics (:mod:`cmt_core.sim.physics`): a fixed mass of 0.1 kg (``mass``; with
+  ``mass=None`` the ``density`` 500 kg/m³ sets it) and friction μ = 0.6 (static = dynamic),
+  restitution 0; the same μ and mass as the geometry backend. With a fixed mass, the convex
+  pieces get the density that gives exactly that mass.
 - hand joints: stiffness 100 N·m/rad, damping 2 N·m·s/rad, force limit 10 N·m, armature
   2·10⁻⁴ kg·m² on every revolute hand joint (prismatic hand joints 1000 N/m, 10 N·s/m, no
   armature). With the 2 mm squeeze this presses each fingertip on the 3.5 cm test box with
@@ -51,8 +56,16 @@ Constants (:class:`SapienConfig`), and why:
 - timestep 1/240 s (4 substeps per protocol step), 20 position / 2 velocity solver
   iterations: on 31 perturbed gripper3 pinches × 3 lift trials these verdicts agreed with
   1/480 s or 40 iterations on 98 % of trials, while 1/120 s or 10 iterations agreed on only
-  81–90 % (and held less often). Contact offset 2 mm, rest offset 0, object depenetration
-  speed capped at 0.1 m/s so a slightly penetrating start is resolved gently.
+  81–90 % (and held less often). Contact offset 2 mm, rest offset 0.
+- object depenetration speed 0.01 m/s during the squeeze, 0.1 m/s from gravity on: a grasp
+  found on the mesh starts a little inside the physics pieces (its own slight penetration,
+  plus CoACD hulls lying outside the mesh). With 0.1 m/s from the start, PhysX resolved that
+  overlap in the first steps by pushing the 0.1 kg object out of the hand at 0.3–0.6 m/s: of
+  12 ShadowHand grasps synthesised on the YCB mug (all 0.4–3.9 mm inside the mesh), 6 had no
+  link touching after the squeeze. With 0.01 m/s during the squeeze none lost contact. A low
+  cap for the whole trial (0.01 m/s) also softens the contacts that hold the object (the
+  reference pinches of gripper3, Inspire and MANO then dropped the box in one of six
+  directions), hence the two phases.
 
 A grasp whose penetration exceeds ``max_penetration`` fails every trial anyway; unless
 ``simulate_penetrating`` is set it is not simulated (its displacements are ``None``).
@@ -71,9 +84,10 @@ import torch
 from cmt_core.sim.base import DEFAULT_MAX_PENETRATION, GraspSimulator
 from cmt_core.sim.protocols import GRAVITY, STEP_DT, trial_rotations
 from cmt_core.sim.result import GraspResult
+from cmt_core.sim.physics import DEFAULT_DENSITY, DEFAULT_FRICTION, DEFAULT_MASS
 from cmt_core.sim.squeeze import squeeze_joints
 
-from .decomposition import DecompositionSettings, convex_parts
+from .decomposition import DecompositionSettings, depth_inside, hull_planes, object_pieces
 from .mounting import PRISMATIC, REVOLUTE, VIRTUAL_JOINTS, mounted_urdf
 
 LOST_DISTANCE = 0.10  #: m; a trial stops early once the object is this far from its start in the hand
@@ -94,9 +108,10 @@ def import_sapien():
 
 @dataclass(frozen=True)
 class SapienConfig:
-    friction: float = 0.5
+    friction: float = DEFAULT_FRICTION
     restitution: float = 0.0
-    density: float = 500.0  #: kg/m³
+    mass: float | None = DEFAULT_MASS  #: kg, fixed object mass; None: ``density`` × volume
+    density: float = DEFAULT_DENSITY  #: kg/m³
     joint_stiffness: float = 100.0  #: N·m/rad
     joint_damping: float = 2.0
     joint_force_limit: float = 10.0
@@ -113,7 +128,8 @@ class SapienConfig:
     solver_velocity_iterations: int = 2
     contact_offset: float = 0.002  #: m
     rest_offset: float = 0.0
-    max_depenetration_velocity: float = 0.1  #: m/s, object
+    squeeze_depenetration_velocity: float = 0.01  #: m/s, object, during the squeeze (module docstring)
+    max_depenetration_velocity: float = 0.1  #: m/s, object, from gravity on
     max_penetration: float = DEFAULT_MAX_PENETRATION  #: m
     simulate_penetrating: bool = False  #: also run physics for grasps that fail on penetration
     decomposition: DecompositionSettings = field(default_factory=DecompositionSettings)
@@ -130,14 +146,18 @@ class SapienSimulator(GraspSimulator):
 
     def __init__(self, config: SapienConfig | None = None, **overrides):
         cfg = replace(config or SapienConfig(), **overrides)
-        super().__init__(max_penetration=cfg.max_penetration, density=cfg.density)
+        super().__init__(max_penetration=cfg.max_penetration, density=cfg.density, mass=cfg.mass, friction=cfg.friction)
         self.config = cfg
         self._mounts: dict[str, tuple[Path, str]] = {}
         self._builders: dict[str, object] = {}
 
     # ------------------------------------------------------------------ set-up
-    def prepare_object(self, geometry):
-        return [np.asarray(p, dtype=np.float32) for p in convex_parts(geometry, self.config.decomposition)]
+    def prepare_object(self, geometry) -> "PhysicsObject":
+        parts, source = object_pieces(geometry, self.config.decomposition)
+        planes = hull_planes(parts)
+        volume = float(sum(_hull_volume(p) for p in parts))
+        density = self.config.density if self.config.mass is None else self.config.mass / max(volume, 1e-12)
+        return PhysicsObject([np.asarray(p, dtype=np.float32) for p in parts], planes, source, density, density * volume)
 
     def mount(self, hand) -> tuple[Path, str]:
         """(mounted URDF, root link) of ``hand``, exporting a URDF when the hand has none."""
@@ -166,30 +186,48 @@ class SapienSimulator(GraspSimulator):
         return self._mounts[urdf]
 
     # ------------------------------------------------------------------ one grasp
-    def evaluate_grasp(self, hand, pose, geometry, parts, protocol, seed) -> GraspResult:
+    def evaluate_grasp(self, hand, pose, geometry, obj, protocol, seed) -> GraspResult:
         mount, root = self.mount(hand)
         with torch.no_grad():
             state = hand.forward(pose)
         measures = geometry.measure(hand, state, 0)
-        sq = squeeze_joints(hand, pose, geometry)
+        physics_pen = float(depth_inside(state.surface_points[0].double().cpu().numpy(), obj.planes).max())
+        sq = squeeze_joints(hand, pose, geometry, select=protocol.squeeze_select, push=protocol.squeeze_push)
         start = urdf_joint_targets(hand, pose[0, 9:])
         target = urdf_joint_targets(hand, sq.joints[0])
         T_hand = hand.root_transform(pose)[0].detach().double().cpu().numpy()
-        held, disp, max_disp, contacts = [], [], [], []
+        held, disp, max_disp, contacts, turns, end_contacts = [], [], [], [], [], []
+        about = {
+            "convex_parts": len(obj.parts),
+            "collision_source": obj.source,
+            "physics_mass": obj.mass,
+            "penetration_physics_geometry": physics_pen,
+            # > 0: the hand starts deeper inside the physics pieces than inside the mesh the
+            # penetration gate checks (CoACD hulls lie outside a non-convex mesh)
+            "physics_geometry_deeper_by": physics_pen - measures["penetration_hand_in_object"],
+        }
         rotations = trial_rotations(protocol, seed)
         if measures["penetration"] > self.max_penetration and not self.config.simulate_penetrating:
             # every trial fails on penetration alone: do not spend physics on it
             n = len(rotations)
             return self.finish(
                 outcomes=[False] * n, displacements=[None] * n, measures=measures, contacts=0,
-                protocol=protocol, seed=seed, extras={"skipped": "penetration above max_penetration; not simulated"},
+                protocol=protocol, seed=seed, geometry=geometry,
+                extras={"skipped": "penetration above max_penetration; not simulated", **about},
             )
         for R in rotations:
-            out = self._trial(mount, root, start, target, parts, R, T_hand, protocol)
-            held.append(not out["lost"] and out["displacement"] < protocol.max_displacement)
+            out = self._trial(mount, root, start, target, obj, R, T_hand, protocol)
+            ok = not out["lost"] and out["displacement"] < protocol.max_displacement
+            if protocol.max_rotation is not None:
+                ok = ok and out["rotation"] < protocol.max_rotation
+            if protocol.contact_at_end:
+                ok = ok and out["end_contacts"] > 0
+            held.append(ok)
             disp.append(out["displacement"])
             max_disp.append(out["max_displacement"])
             contacts.append(out["contacts"])
+            turns.append(out["rotation"])
+            end_contacts.append(out["end_contacts"])
         return self.finish(
             outcomes=held,
             displacements=disp,
@@ -197,27 +235,36 @@ class SapienSimulator(GraspSimulator):
             contacts=int(round(float(np.median(contacts)))) if contacts else 0,
             protocol=protocol,
             seed=seed,
+            geometry=geometry,
             extras={
                 "max_displacements": max_disp,
+                "rotations": turns,
                 "contacts_per_trial": contacts,
+                "contacts_at_end": end_contacts,
                 "squeeze_points": sq.selected[0],
                 "squeeze_motion": sq.mean_motion[0],
-                "convex_parts": len(parts),
                 "object_mass": geometry.mass,
+                **about,
             },
         )
 
     # ------------------------------------------------------------------ one trial
-    def _trial(self, mount, root, start, target, parts, R, T_hand, protocol) -> dict:
-        return self._run(self.build_scene(mount, root, start, target, parts, R, T_hand), protocol)
+    def _trial(self, mount, root, start, target, obj, R, T_hand, protocol) -> dict:
+        scene = self.build_scene(mount, root, start, target, obj, R, T_hand, gravity=protocol.gravity)
+        return self._run(scene, protocol)
 
-    def build_scene(self, mount, root, start, target, parts, R, T_hand) -> "TrialScene":
+    def build_scene(self, mount, root, start, target, obj, R, T_hand, gravity: float = GRAVITY) -> "TrialScene":
         """A fresh scene: hand at joint values ``start`` driven to ``target`` (both by name),
-        root at ``R @ T_hand``, object (convex ``parts``) at ``R``; nothing stepped yet."""
+        root at ``R @ T_hand``, object at ``R``; nothing stepped yet.
+
+        ``obj``: a :class:`PhysicsObject` (or a list of convex parts' vertices, given
+        ``config.density``)."""
+        if not isinstance(obj, PhysicsObject):
+            obj = PhysicsObject([np.asarray(p, dtype=np.float32) for p in obj], [], "given", self.config.density, float("nan"))
         sapien = import_sapien()
         cfg = self.config
         sapien.physx.set_scene_config(
-            gravity=np.array([0.0, 0.0, -GRAVITY], dtype=np.float32),
+            gravity=np.array([0.0, 0.0, -float(gravity)], dtype=np.float32),
             bounce_threshold=2.0,
             enable_pcm=True,
             enable_tgs=True,
@@ -285,12 +332,12 @@ class SapienSimulator(GraspSimulator):
         prismatic = [joints[names.index(n)] for n in PRISMATIC]
 
         body = sapien.physx.PhysxRigidDynamicComponent()
-        for verts in parts:
+        for verts in obj.parts:
             shape = sapien.physx.PhysxCollisionShapeConvexMesh(verts, np.ones(3, dtype=np.float32), material)
-            shape.set_density(cfg.density)
+            shape.set_density(float(obj.density))
             shape.set_collision_groups(OBJECT_GROUPS)
             body.attach(shape)
-        body.set_max_depenetration_velocity(cfg.max_depenetration_velocity)
+        body.set_max_depenetration_velocity(cfg.squeeze_depenetration_velocity)
         body.disable_gravity = True
         entity = sapien.Entity()
         entity.name = "object"
@@ -305,11 +352,14 @@ class SapienSimulator(GraspSimulator):
         scene, body, entity, hand_root, prismatic, base = ts.scene, ts.body, ts.entity, ts.hand_root, ts.prismatic, ts.base
         link_names = {l.entity.name for l in ts.hand_links}
 
-        def relative() -> np.ndarray:
-            """Object origin in the hand root's frame."""
+        def relative_pose() -> tuple[np.ndarray, np.ndarray]:
+            """Object origin and orientation in the hand root's frame."""
             h = hand_root.entity_pose.to_transformation_matrix()
             o = entity.pose.to_transformation_matrix()
-            return h[:3, :3].T @ (o[:3, 3] - h[:3, 3])
+            return h[:3, :3].T @ (o[:3, 3] - h[:3, 3]), h[:3, :3].T @ o[:3, :3]
+
+        def relative() -> np.ndarray:
+            return relative_pose()[0]
 
         # the timeline: (steps, called before each step) per phase; gravity on after the squeeze
         up = base[:3, :3].T @ np.array([0.0, 0.0, protocol.lift_height])  # world +z in the base frame
@@ -324,11 +374,12 @@ class SapienSimulator(GraspSimulator):
             phases.append(("lift", protocol.lift_steps, raise_arm))
         phases.append(("hold", protocol.hold_steps, None))
 
-        rel0 = relative()
+        rel0, rot0 = relative_pose()
         worst, contacts, lost = 0.0, 0, False
         for phase, steps, on_step in phases:
             if phase != "squeeze":
                 body.disable_gravity = False
+                body.set_max_depenetration_velocity(cfg.max_depenetration_velocity)
                 body.wake_up()
             for s in range(steps):
                 if on_step is not None:
@@ -344,13 +395,35 @@ class SapienSimulator(GraspSimulator):
                 contacts = _touching_links(scene, link_names)
             if lost:
                 break
-        final = float(np.linalg.norm(relative() - rel0))
+        rel1, rot1 = relative_pose()
+        final = float(np.linalg.norm(rel1 - rel0))
+        cos = (np.trace(rot0.T @ rot1) - 1.0) / 2.0
+        turn = float(np.arccos(np.clip(cos, -1.0, 1.0))) if np.isfinite(cos) else float("inf")
         return {
             "displacement": final if np.isfinite(final) else float("inf"),
+            "rotation": turn,
+            "end_contacts": 0 if lost else _touching_links(scene, link_names),
             "max_displacement": worst,
             "contacts": contacts,
             "lost": lost,
         }
+
+
+@dataclass
+class PhysicsObject:
+    """The object as the physics sees it (what :meth:`SapienSimulator.prepare_object` returns)."""
+
+    parts: list  #: (V_k, 3) float32 vertices of each convex piece
+    planes: list  #: (F_k, 4) hull plane equations of each piece (for the penetration report)
+    source: str  #: where the pieces come from (:func:`.decomposition.object_pieces`)
+    density: float  #: kg/m³ given to every piece
+    mass: float  #: kg, the physics body's mass (density × the pieces' volume)
+
+
+def _hull_volume(vertices: np.ndarray) -> float:
+    from scipy.spatial import ConvexHull
+
+    return float(ConvexHull(np.asarray(vertices, dtype=np.float64)).volume)
 
 
 @dataclass
