@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Regenerate the shipped transfer model (cmt_core/assets/model) and the demo templates
-# (cmt_core/assets/templates) from scratch, on CPUs:
+# Regenerate the shipped transfer model (cmt_core/assets/model) from scratch, on CPUs (the
+# demo templates in cmt_core/assets/templates do not depend on it; `python -m
+# cmt_core.transfer.assets --build` regenerates them):
 #
 #   bash scripts/train_shipped_model.sh [WORK_DIR]      # default WORK_DIR: ./shipped_work
 #
@@ -12,8 +13,7 @@
 #    design (configs/paper.toml), on the pairs of the 16 seen categories (instances 7 and 8
 #    held out for validation);
 # 3. the shipped run's newest checkpoint is exported into cmt_core/assets/model (the paper
-#    run stays in WORK_DIR/ablations/paper for `cmt eval-model` and the benchmark's ablation row), and
-#    the mug templates into cmt_core/assets/templates;
+#    run stays in WORK_DIR/ablations/paper for `cmt eval-model` and the benchmark's ablation row);
 # 4. `cmt eval-model` on the seen and the unseen split, into WORK_DIR/eval_*.json.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -47,11 +47,10 @@ cmt train --data $DATA --out "$WORK/ablations/paper" --config configs/paper.toml
 paper=$!
 wait "$shipped" "$paper"
 python -m cmt_core.transfer.export_model "$WORK/run" cmt_core/assets/model
-python -m cmt_core.transfer.assets --build --work "$WORK/templates"
 for split in seen unseen; do
   for run in run ablations/paper; do
     cmt eval-model --checkpoint "$WORK/$run" --data "$WORK/transfer/pairs" "$WORK/hands/pairs" --split "$split" \
       --no-progress --json > "$WORK/eval_${split}_${run//\//_}.json"
   done
 done
-echo "shipped model and templates regenerated; validation figures in $WORK/eval_*.json"
+echo "shipped model regenerated; validation figures in $WORK/eval_*.json"

@@ -45,6 +45,14 @@ def tiny_model(seed: int = 0, **ablation) -> CascadedTransferModel:
     return CascadedTransferModel(cfg, text_encoder=ENCODER)
 
 
+def as_if_trained(model: CascadedTransferModel) -> CascadedTransferModel:
+    """The residual output layers start at zero, so an untrained model samples the template
+    copy whatever the text or seed; give them weights, as training does."""
+    for stage in model.stages.values():
+        torch.nn.init.normal_(stage.target_head.weight, std=0.1)
+    return model
+
+
 @pytest.fixture(scope="module")
 def batch():
     return collate_map_pairs([synthetic_map_pair(i, TINY.num_points) for i in range(2)])
@@ -242,6 +250,7 @@ def test_every_switch_trains_and_samples(switch, batch):
 #: The design switches beyond the paper (ModelConfig.prior, ModelConfig.prediction).
 DESIGNS = {
     "prior_x0": {},
+    "prior_x0_residual": {"prior": PriorConfig(residual=True)},
     "prior_eps": {"prediction": "epsilon"},
     "no_prior_x0": {"prior": PriorConfig(enabled=False)},
     "paper_design": {"prior": PriorConfig(enabled=False), "prediction": "epsilon"},
@@ -298,6 +307,28 @@ def test_contact_weighted_loss_counts_contact_points_more(batch):
         dataclasses.replace(TINY, contact_weight=-1.0)
 
 
+def test_untrained_residual_model_samples_the_template_copy(batch):
+    """With prior.residual the untrained model's x_0 is the carried template maps, so its
+    samples are the nearest-template copy: the contact map, the part argmax and the
+    direction of the copy, at every target point."""
+    from cmt_core.diffusion.prior import carry_maps
+
+    torch.manual_seed(0)
+    model = CascadedTransferModel(dataclasses.replace(TINY, prior=PriorConfig(residual=True)), text_encoder=ENCODER).eval()
+    assert model.config.residual_prior
+    out = sample(model, batch, steps=5)
+    idx, w, _ = model._correspondence(batch["template_points"], batch["target_points"])
+    copy = carry_maps({m: batch[f"template_{m}"] for m in ("contact", "part", "direction")}, idx, w)
+    assert torch.allclose(out["contact"], copy["contact"][..., 0], atol=1e-4)
+    assert torch.equal(out["part"], copy["part"].argmax(-1))
+    assert torch.allclose(out["direction"], copy["direction"], atol=1e-4)
+    # the paper's design has no such start: its untrained samples are not the copy
+    torch.manual_seed(0)
+    paper = CascadedTransferModel(dataclasses.replace(TINY, prior=PriorConfig(enabled=False), prediction="epsilon"),
+                                  text_encoder=ENCODER).eval()
+    assert not torch.allclose(sample(paper, batch, steps=5)["contact"], copy["contact"][..., 0], atol=1e-2)
+
+
 def test_the_prior_reaches_every_target_point(batch):
     """Changing the template's contact at one spot changes the prior channels of the target
     points that lie there, and so the model's output there, without any training."""
@@ -344,7 +375,7 @@ def test_ddpm_sampler_through_the_model(batch):
 
 
 def test_sampling_is_deterministic_by_seed(batch):
-    model = tiny_model()
+    model = as_if_trained(tiny_model())
     a = sample(model, batch, generator=torch.Generator().manual_seed(7))
     b = sample(model, batch, generator=torch.Generator().manual_seed(7))
     c = sample(model, batch, generator=torch.Generator().manual_seed(8))
@@ -360,7 +391,7 @@ def test_model_init_is_deterministic_by_seed():
 
 
 def test_text_changes_the_output(batch):
-    model = tiny_model()
+    model = as_if_trained(tiny_model())
     n = len(batch["task_text"])
     a = sample(model, batch, texts=["grasp it from the top"] * n, generator=torch.Generator().manual_seed(0))
     b = sample(model, batch, texts=["lift it from below"] * n, generator=torch.Generator().manual_seed(0))

@@ -168,13 +168,16 @@ class Checkpoint:
 def upgrade_model_dict(model: dict) -> dict:
     """A saved model config from before a design switch was trained without it: say so
     explicitly, so that the new defaults do not apply (no correspondence prior, epsilon
-    prediction, unweighted diffusion loss)."""
+    prediction, unweighted diffusion loss, no residual prior)."""
     if not isinstance(model, dict):
         return model
     if "prior" not in model and "prediction" not in model:
         model = {**model, "prior": {"enabled": False}, "prediction": "epsilon"}
     if "contact_weight" not in model:
         model = {**model, "contact_weight": 0.0}
+    prior = model.get("prior")
+    if isinstance(prior, dict) and "residual" not in prior:
+        model = {**model, "prior": {**prior, "residual": False}}
     return model
 
 

@@ -159,6 +159,11 @@ class PriorConfig:
     enabled: bool = True
     #: Template neighbours each target point interpolates from (inverse distance).
     neighbours: int = 3
+    #: With x_0 prediction: the target branch predicts a correction to the carried maps
+    #: (x_0 = encoded prior + output, the output layer starting at zero), so an untrained
+    #: model samples the nearest-template copy. Off in the shipped model: trained with the
+    #: same recipe it ends no closer to the ground truth (README, the shipped model).
+    residual: bool = False
 
 
 @dataclass(frozen=True)
@@ -198,6 +203,7 @@ class ModelConfig:
             raise ValueError("time_embed_dim must be even (sin and cos halves)")
         if self.contact_weight < 0:
             raise ValueError(f"contact_weight must be >= 0, got {self.contact_weight}")
+
 
     # ----------------------------------------------------------------- presets
     @classmethod
@@ -244,7 +250,7 @@ class ModelConfig:
             num_points=2048,
             time_embed_dim=128,
             cond_dim=512,
-            prior=PriorConfig(enabled=False),
+            prior=PriorConfig(enabled=False, residual=False),
             prediction="epsilon",
             contact_weight=0.0,
         )
@@ -253,7 +259,13 @@ class ModelConfig:
     def paper_design(cls) -> "ModelConfig":
         """The paper's design (no correspondence prior, epsilon prediction) at the CPU sizes
         of :meth:`cpu`: what ``configs/paper.toml`` trains, the ablation row of the new one."""
-        return cls(prior=PriorConfig(enabled=False), prediction="epsilon", contact_weight=0.0)
+        return cls(prior=PriorConfig(enabled=False, residual=False), prediction="epsilon", contact_weight=0.0)
+
+    @property
+    def residual_prior(self) -> bool:
+        """Whether x_0 is predicted as a correction to the carried template maps (it needs
+        the prior and x_0 prediction; ``prior.residual`` alone does nothing otherwise)."""
+        return self.prior.enabled and self.prior.residual and self.prediction == "sample"
 
     # ------------------------------------------------------------------- files
     def to_dict(self) -> dict[str, Any]:

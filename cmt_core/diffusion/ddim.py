@@ -12,28 +12,15 @@ import torch
 from torch import Tensor
 
 from .config import SchedulerConfig
-from .schedule import NoiseSchedule, SchedulerOutput, leading_timesteps, randn_like
+from .schedule import SchedulerOutput, StridedScheduler, randn_like
 
 
-class DDIMScheduler:
+class DDIMScheduler(StridedScheduler):
     """DDIM sampler over the training schedule: ``set_timesteps(50)`` then ``step``."""
 
     def __init__(self, config: SchedulerConfig = SchedulerConfig(), eta: float = 0.0):
-        self.config = config
         self.eta = float(eta)
-        self.schedule = NoiseSchedule.from_config(config)
-        self.num_train_timesteps = self.schedule.num_train_timesteps
-        self.set_timesteps(min(50, self.num_train_timesteps))
-
-    def set_timesteps(self, num_inference_steps: int) -> None:
-        self.timesteps: list[int] = leading_timesteps(self.num_train_timesteps, num_inference_steps)
-        self._stride = self.num_train_timesteps // num_inference_steps
-
-    def add_noise(self, x0: Tensor, noise: Tensor, t: Tensor) -> Tensor:
-        return self.schedule.add_noise(x0, noise, t)
-
-    def previous_timestep(self, t: int) -> int:
-        return t - self._stride
+        super().__init__(config, 50)
 
     def step(self, model_output: Tensor, t: int, sample: Tensor, generator: torch.Generator | None = None) -> SchedulerOutput:
         t = int(t)

@@ -13,31 +13,18 @@ import torch
 from torch import Tensor
 
 from .config import SchedulerConfig
-from .schedule import NoiseSchedule, SchedulerOutput, leading_timesteps, randn_like
+from .schedule import SchedulerOutput, StridedScheduler, randn_like
 
 
-class DDPMScheduler:
+class DDPMScheduler(StridedScheduler):
     """Training noise process and DDPM sampler: ``add_noise`` and ``step(eps, t, z_t)``."""
 
     def __init__(self, config: SchedulerConfig = SchedulerConfig()):
-        self.config = config
-        self.schedule = NoiseSchedule.from_config(config)
-        self.num_train_timesteps = self.schedule.num_train_timesteps
-        self.timesteps: list[int] = list(range(self.num_train_timesteps))[::-1]
-        self._stride = 1
+        super().__init__(config, None)
 
     def set_timesteps(self, num_inference_steps: int | None = None) -> None:
         """T steps by default (the paper's sampler); fewer gives a strided DDPM."""
-        steps = num_inference_steps or self.num_train_timesteps
-        self.timesteps = leading_timesteps(self.num_train_timesteps, steps)
-        self._stride = self.num_train_timesteps // steps
-
-    def add_noise(self, x0: Tensor, noise: Tensor, t: Tensor) -> Tensor:
-        """z_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) noise; t (B,)."""
-        return self.schedule.add_noise(x0, noise, t)
-
-    def previous_timestep(self, t: int) -> int:
-        return t - self._stride
+        super().set_timesteps(num_inference_steps or self.num_train_timesteps)
 
     def step(self, model_output: Tensor, t: int, sample: Tensor, generator: torch.Generator | None = None) -> SchedulerOutput:
         """One ancestral step from z_t (``sample``) given eps_theta (``model_output``)."""

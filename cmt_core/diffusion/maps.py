@@ -52,6 +52,17 @@ def encode(name: str, value: Tensor) -> Tensor:
     raise ValueError(f"unknown map {name!r}")
 
 
+def carried_as_x0(name: str, carried: Tensor) -> Tensor:
+    """A map carried by :func:`~cmt_core.diffusion.prior.carry_maps` (contact (B, N, 1),
+    part probabilities (B, N, J), unit direction (B, N, 3)) as a diffusion variable, as
+    :func:`encode` maps a stored map."""
+    if name in ("contact", "part"):
+        return carried.to(torch.float32) * 2 - 1
+    if name == "direction":
+        return carried.to(torch.float32)
+    raise ValueError(f"unknown map {name!r}")
+
+
 def decode(name: str, x0: Tensor, allowed_parts: Tensor | None = None) -> dict[str, Tensor]:
     """Sampled x_0 (B, N, C) -> stored-form map(s).
 

@@ -117,6 +117,10 @@ class TransferStage(nn.Module):
         target_in = 3 + spec.target_channels + self.prior_channels + c
         self.target_net = PointNet2UNet(bb, target_in, target_in, cond_dim=config.cond_dim)
         self.target_head = nn.Linear(self.target_net.out_channels, c)
+        self.residual = config.residual_prior
+        if self.residual:  # x_0 = carried template maps + a correction that starts at zero
+            nn.init.zeros_(self.target_head.weight)
+            nn.init.zeros_(self.target_head.bias)
         if ab.adapt_target == "attention":
             self.adapt_target: nn.Module | None = CrossAttentionAdapter(d, ad.heads, ad.head_dim, ad.mlp_hidden)
         elif ab.adapt_target == "pooled":
@@ -185,6 +189,16 @@ class TransferStage(nn.Module):
         idx, weights, nearest = corr
         carried = carry_maps({m: template[m] for m in self.spec.template_maps}, idx, weights)
         return torch.cat([carried[m] for m in self.spec.template_maps] + [nearest[..., None]], dim=-1)
+
+    def residual_base(self, template: Mapping[str, Tensor], corr: tuple[Tensor, Tensor, Tensor] | None) -> Tensor | None:
+        """(B, N, C): the stage's output maps carried from the template, as diffusion
+        variables (``mapcodec.encode`` form), which the output corrects with
+        ``config.prior.residual``; None without it."""
+        if not self.residual or corr is None:
+            return None
+        idx, weights, _ = corr
+        carried = carry_maps({m: template[m] for m in self.spec.output_maps}, idx, weights)
+        return torch.cat([mapcodec.carried_as_x0(m, carried[m]) for m in self.spec.output_maps], dim=-1)
 
     def target_inputs(self, conditions: Tensor, z_t: Tensor) -> Tensor:
         """(B, N, 3 + C_earlier + C): the conditions and the noisy map z_t."""
@@ -345,6 +359,9 @@ class CascadedTransferModel(nn.Module):
             inputs = stage.target_inputs(stage.target_conditions(ap, target, stage.prior(template, corr)), z_t)
             cond = stage.condition(t, stage.text_condition(text))
             out, h_a = stage.denoise(geom_a, inputs, encoded[-1], cond)
+            base = stage.residual_base(template, corr)
+            if base is not None:
+                out = out + base
             diff = weighted_mse(out, x0 if self.config.prediction == "sample" else eps, weights)
             recon_out = stage.reconstruct(geom_e, encoded, h_a)
             recon = tp.new_zeros(())
@@ -447,10 +464,13 @@ class CascadedTransferModel(nn.Module):
             z = torch.randn((b, ap.shape[1], spec.map_channels), device=dev, generator=generator)
             conditions = stage.target_conditions(ap, predicted, stage.prior(template_b, corr))  # fixed over the steps
             text_cond = stage.text_condition(text)  # fixed over the steps
+            base = stage.residual_base(template_b, corr)
             for t in scheduler.timesteps:
                 t_batch = torch.full((b,), int(t), device=dev, dtype=torch.long)
                 cond = stage.condition(t_batch, text_cond)
                 out_t, _ = stage.denoise(geom_a, stage.target_inputs(conditions, z), h_e, cond)
+                if base is not None:
+                    out_t = out_t + base
                 z = scheduler.step(self._as_epsilon(out_t, z, t), t, z, generator=generator).prev_sample
                 bar.update()
             start = 0

@@ -93,3 +93,26 @@ def leading_timesteps(num_train_timesteps: int, num_inference_steps: int) -> lis
 def randn_like(sample: Tensor, generator: torch.Generator | None) -> Tensor:
     """Standard normal noise shaped like ``sample``, drawn from ``generator``."""
     return torch.randn(sample.shape, generator=generator, device=sample.device, dtype=sample.dtype)
+
+
+class StridedScheduler:
+    """What the DDPM and DDIM samplers share: the training schedule, ``add_noise`` and
+    descending timesteps a fixed stride apart (``set_timesteps``)."""
+
+    def __init__(self, config: SchedulerConfig, num_inference_steps: int | None):
+        """``num_inference_steps``: the default number of steps, at most T; None for T."""
+        self.config = config
+        self.schedule = NoiseSchedule.from_config(config)
+        self.num_train_timesteps = self.schedule.num_train_timesteps
+        self.set_timesteps(min(num_inference_steps or self.num_train_timesteps, self.num_train_timesteps))
+
+    def set_timesteps(self, num_inference_steps: int) -> None:
+        self.timesteps: list[int] = leading_timesteps(self.num_train_timesteps, num_inference_steps)
+        self._stride = self.num_train_timesteps // num_inference_steps
+
+    def add_noise(self, x0: Tensor, noise: Tensor, t: Tensor) -> Tensor:
+        """z_t = sqrt(abar_t) x0 + sqrt(1 - abar_t) noise; t (B,)."""
+        return self.schedule.add_noise(x0, noise, t)
+
+    def previous_timestep(self, t: int) -> int:
+        return t - self._stride
