@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ..errors import CmtError
@@ -70,7 +71,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cmt {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"cmt {args.command}: interrupted", file=sys.stderr)
+        print(f"cmt {args.command}: interrupted; files are written atomically, nothing is half-written", file=sys.stderr)
+        if argv is None:
+            # as the console command: leave without joining worker threads, whose
+            # interrupted shutdown would print an "Exception ignored" fragment
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(130)
         return 130
 
 

@@ -27,7 +27,8 @@ def register(sub) -> None:
     p.add_argument("dir", nargs="?", help="dataset folder (merge)")
     p.add_argument("--out", help="dataset folder (build)")
     p.add_argument("--hands", nargs="+", help="hands to build for (default: every registered hand)")
-    p.add_argument("--profile", default="tiny", help="tiny | default | full (default: tiny)")
+    p.add_argument("--profile", default="tiny",
+                   help="tiny | default | transfer | full; `cmt data profiles` prints each (default: tiny)")
     p.add_argument("--categories", nargs="+", help="restrict to these categories")
     p.add_argument("--meshes", help="folder of user meshes (<category>/<name>.obj) instead of generated categories")
     p.add_argument("--scale", type=float, default=1.0, help="scale of the user meshes (0.001 for millimetres)")

@@ -1,0 +1,81 @@
+"""The README's commands and code still run as written.
+
+Every `cmt ...` line of its shell blocks must parse with the real CLI parser (subcommands,
+flags and choices as they are today), every script or config it names must exist, and
+every import in its Python blocks must resolve.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def blocks(lang: str) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", README, flags=re.S)
+
+
+def shell_commands() -> list[str]:
+    """Each shell command of the bash/console blocks, continuation lines joined, comments dropped."""
+    commands = []
+    for prompt_only, block in [(False, b) for b in blocks("bash")] + [(True, b) for b in blocks("console")]:
+        text = re.sub(r"\\\n\s*", " ", block)
+        for line in text.splitlines():
+            line = line.strip()
+            if prompt_only:  # a console block: only "$ " lines are commands, the rest is output
+                if not line.startswith("$ "):
+                    continue
+                line = line[2:]
+            line = re.split(r"\s+#", line, maxsplit=1)[0].strip()
+            for part in re.split(r"\s*(?:&&|;|&)\s*", line):
+                if part:
+                    commands.append(part)
+    return commands
+
+
+CMT = [c for c in shell_commands() if c.startswith("cmt ")]
+
+
+def test_readme_has_commands_to_check():
+    assert len(CMT) >= 10
+
+
+@pytest.mark.parametrize("command", CMT)
+def test_cmt_command_parses(command):
+    from cmt_core.cli import build_parser
+
+    argv = shlex.split(command)[1:]
+    try:
+        build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse reports a bad flag or choice this way
+        pytest.fail(f"README command does not parse ({exc.code}): {command}")
+
+
+@pytest.mark.parametrize("command", [c for c in shell_commands() if not c.startswith("cmt ")])
+def test_named_files_exist(command):
+    for word in shlex.split(command):
+        if re.fullmatch(r"(scripts|benchmarks|configs|examples|tools)/[\w./-]+\.(py|sh|toml)", word):
+            assert (ROOT / word).is_file(), f"README names {word}, which does not exist"
+        if word.startswith("cmt_core.") and "-m" in command:
+            assert importlib.util.find_spec(word) is not None, f"README runs the missing module {word}"
+
+
+@pytest.mark.parametrize("block", blocks("python"), ids=lambda b: b.split("\n", 1)[0][:40])
+def test_python_imports_resolve(block):
+    for module, names in re.findall(r"^from ([\w.]+) import (.+)$", block, flags=re.M):
+        mod = importlib.import_module(module)
+        for name in (n.strip() for n in names.split(",")):
+            assert hasattr(mod, name), f"{module} has no {name}"
+    compile(block, "README", "exec")
+
+
+def test_readme_stays_a_short_guide():
+    lines = README.count("\n")
+    assert lines <= 300, f"README has {lines} lines; detailed figures belong in docs/"
