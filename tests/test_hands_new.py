@@ -56,17 +56,30 @@ def test_new_package_layout(inspire_package):
     assert (inspire_package / "inspire_gen.png").stat().st_size > 20_000
 
 
-class TestGeneratedInspirePackage(HandContractTests):
+class GeneratedPackageContract(HandContractTests):
+    """The contract run on a package `cmt hands new` wrote, loaded from its folder; a
+    subclass gives the ``package`` fixture: (hand name, package folder)."""
+
+    registries: dict = {}  #: hand name -> the registry of its generated package
+
+    @pytest.fixture(scope="class")
+    @classmethod
+    def hand(cls, package):
+        name, out = package
+        cls.registries[name] = registry_of_package(out, f"cmt_{name}")
+        return cls.registries[name].load_hand(name)
+
+    def load_again(self, hand):
+        return self.registries[hand.name].load_hand(hand.name)
+
+
+class TestGeneratedInspirePackage(GeneratedPackageContract):
     """The package `cmt hands new` writes for the Inspire URDF passes the contract unchanged."""
 
     @pytest.fixture(scope="class")
     @classmethod
-    def hand(cls, inspire_package):
-        cls.registry = registry_of_package(inspire_package, "cmt_inspire_gen")
-        return cls.registry.load_hand("inspire_gen")
-
-    def load_again(self, hand):
-        return type(self).registry.load_hand(hand.name)
+    def package(cls, inspire_package):
+        return "inspire_gen", inspire_package
 
 
 # ---------------------------------------------------------------------- a mesh-only fingertip
@@ -90,17 +103,13 @@ def test_mesh_only_links_get_fitted_primitives(mesh_package):
     assert desc.link_parts["thumb_distal"] == PART_NAMES.index("thumb_distal")
 
 
-class TestGeneratedMeshHandPackage(HandContractTests):
+class TestGeneratedMeshHandPackage(GeneratedPackageContract):
     """A hand whose fingertips collide only by meshes passes the contract after `cmt hands new`."""
 
     @pytest.fixture(scope="class")
     @classmethod
-    def hand(cls, mesh_package):
-        cls.registry = registry_of_package(mesh_package, "cmt_meshhand")
-        return cls.registry.load_hand("meshhand")
-
-    def load_again(self, hand):
-        return type(self).registry.load_hand(hand.name)
+    def package(cls, mesh_package):
+        return "meshhand", mesh_package
 
 
 # ---------------------------------------------------------------------- other families
@@ -120,19 +129,13 @@ def family_package(request, tmp_path_factory):
     return name, out
 
 
-class TestGeneratedFamilyPackages(HandContractTests):
+class TestGeneratedFamilyPackages(GeneratedPackageContract):
     """Generated packages of three other hand families pass the contract unchanged."""
 
     @pytest.fixture(scope="class")
     @classmethod
-    def hand(cls, family_package):
-        name, out = family_package
-        cls.registries = getattr(cls, "registries", {})
-        cls.registries[name] = registry_of_package(out, f"cmt_{name}")
-        return cls.registries[name].load_hand(name)
-
-    def load_again(self, hand):
-        return type(self).registries[hand.name].load_hand(hand.name)
+    def package(cls, family_package):
+        return family_package
 
 
 def test_installed_package_registers_through_its_entry_point(tmp_path, monkeypatch):

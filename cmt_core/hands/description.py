@@ -52,6 +52,7 @@ from ..parts import part_id
 from .articulated import Keypoint
 from .model import PalmFrame
 from .primitives import Primitive
+from .urdf_tools import rpy_matrix
 
 
 @dataclass(frozen=True)
@@ -262,18 +263,8 @@ def _origin(elem) -> np.ndarray:
     out = np.eye(4)
     if elem is None:
         return out
-    xyz = [float(v) for v in elem.get("xyz", "0 0 0").split()]
-    rpy = [float(v) for v in elem.get("rpy", "0 0 0").split()]
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    out[:3, :3] = np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-    out[:3, 3] = xyz
+    out[:3, :3] = rpy_matrix(float(v) for v in elem.get("rpy", "0 0 0").split())
+    out[:3, 3] = [float(v) for v in elem.get("xyz", "0 0 0").split()]
     return out
 
 

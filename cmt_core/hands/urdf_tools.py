@@ -3,10 +3,27 @@
 from __future__ import annotations
 
 import hashlib
-import os
+import math
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
+
+import numpy as np
+
+from ..io import atomic_write_bytes
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    """(3, 3) rotation of a URDF ``rpy`` triple (radians): Rz(yaw) @ Ry(pitch) @ Rx(roll)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def collision_only_urdf(path: str | Path, out_dir: str | Path | None = None) -> Path:
@@ -31,7 +48,5 @@ def collision_only_urdf(path: str | Path, out_dir: str | Path | None = None) -> 
             fn = mesh.get("filename", "")
             if fn and not fn.startswith(("package://", "/")):
                 mesh.set("filename", str((path.parent / fn).resolve()))
-    tmp = out.with_suffix(f".{os.getpid()}.tmp")  # per process: parallel workers write the same file
-    tmp.write_bytes(ET.tostring(root, encoding="utf-8", xml_declaration=True))
-    tmp.replace(out)
-    return out
+    # atomic with a unique temporary name: parallel workers may write the same file
+    return atomic_write_bytes(out, ET.tostring(root, encoding="utf-8", xml_declaration=True))

@@ -42,6 +42,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from cmt_core.hands.urdf_tools import rpy_matrix
+
 #: the plugin folder the URDF is written to (this file is tools/inspire/build_urdf.py)
 PLUGIN_DIR = Path(__file__).resolve().parents[2] / "plugins" / "hands" / "inspire"
 OUTPUT = PLUGIN_DIR / "inspire_right.urdf"
@@ -268,12 +270,6 @@ def link_masses() -> dict[str, float]:
 
 
 # ----------------------------------------------------------------------------- inertia
-def _rot(rpy) -> np.ndarray:
-    r, p, y = rpy
-    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    Rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
 
 
 def _volume(p) -> float:
@@ -305,7 +301,7 @@ def inertial(shapes, mass: float) -> tuple[np.ndarray, np.ndarray]:
     com = (masses[:, None] * centres).sum(0) / mass
     inertia = np.zeros((3, 3))
     for p, m, c in zip(shapes, masses, centres):
-        R = _rot(p.rpy)
+        R = rpy_matrix(p.rpy)
         d = c - com
         inertia += m * (R @ _unit_inertia(p) @ R.T) + m * (d @ d * np.eye(3) - np.outer(d, d))
     return com, inertia

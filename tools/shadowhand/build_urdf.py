@@ -45,6 +45,8 @@ from typing import Literal
 
 import numpy as np
 
+from cmt_core.hands.urdf_tools import rpy_matrix
+
 #: the plugin folder the URDFs are written to (this file is tools/shadowhand/build_urdf.py)
 PLUGIN_DIR = Path(__file__).resolve().parents[2] / "plugins" / "hands" / "shadowhand"
 
@@ -243,12 +245,6 @@ def _vec(v) -> str:
     return " ".join(_num(float(x)) for x in v)
 
 
-def _rpy_matrix(rpy) -> np.ndarray:
-    r, p, y = rpy
-    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return rz @ ry @ rx
 
 
 def _volume_and_inertia(s: Shape) -> tuple[float, np.ndarray]:
@@ -265,7 +261,7 @@ def _volume_and_inertia(s: Shape) -> tuple[float, np.ndarray]:
         (r,) = s.size
         v = 4 / 3 * math.pi * r**3
         i = v * 0.4 * r * r * np.eye(3)
-    R = _rpy_matrix(s.rpy)
+    R = rpy_matrix(s.rpy)
     return v, R @ i @ R.T
 
 

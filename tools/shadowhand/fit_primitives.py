@@ -31,6 +31,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the checkout, for cmt_core
 
 from cmt_core.hands.primitives import local_signed_distance  # noqa: E402
+from cmt_core.hands.urdf_tools import rpy_matrix  # noqa: E402
 
 #: link kind → (mesh file relative to the reference folder, mesh scale, primitives).
 #: A primitive is (kind, axis, centre, dims) with axis the direction of a cylinder's
@@ -80,12 +81,6 @@ _AXIS = {"x": (0.0, math.pi / 2, 0.0), "y": (math.pi / 2, 0.0, 0.0), "z": (0.0, 
 _KIND = {"box": 0, "sphere": 1, "cylinder": 2}
 
 
-def _rot(rpy) -> np.ndarray:
-    r, p, y = rpy
-    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return rz @ ry @ rx
 
 
 def _unit_samples(kind: str, n: int, rng) -> np.ndarray:
@@ -152,7 +147,7 @@ def fit(reference: Path, name: str, steps: int = 200, seed: int = 0, verbose: bo
     dims0 = [list(p[3]) + [0.0] * (3 - len(p[3])) for p in prims]
     log_dims = torch.tensor(np.log(np.maximum(np.array(dims0), 1e-9)), requires_grad=True)
     dim_used = torch.tensor([[1.0] * len(p[3]) + [0.0] * (3 - len(p[3])) for p in prims], dtype=torch.float64)
-    rots = torch.tensor(np.stack([_rot(_AXIS[p[1]]) for p in prims]))
+    rots = torch.tensor(np.stack([rpy_matrix(_AXIS[p[1]]) for p in prims]))
     kinds = torch.tensor([_KIND[p[0]] for p in prims])
     unit = [torch.tensor(_unit_samples(p[0], 1500, rng)) for p in prims]
     opt = torch.optim.Adam([centres, log_dims], lr=3e-4)

@@ -19,10 +19,11 @@ The mounted URDF also
 from __future__ import annotations
 
 import hashlib
-import os
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
+
+from cmt_core.io import atomic_write_bytes
 
 PREFIX = "cmt_mount_"
 BASE_LINK = PREFIX + "base"
@@ -93,7 +94,5 @@ def mounted_urdf(urdf_path: str | Path, out_dir: str | Path | None = None) -> tu
         new.append(j)
     for k, el in enumerate(new):
         robot.insert(k, el)
-    tmp = out.with_suffix(f".{os.getpid()}.tmp")  # parallel workers may race
-    tmp.write_bytes(ET.tostring(robot, encoding="utf-8", xml_declaration=True))
-    tmp.replace(out)
+    atomic_write_bytes(out, ET.tostring(robot, encoding="utf-8", xml_declaration=True))  # workers may race
     return out, root
