@@ -18,13 +18,13 @@ class PluginError(CmtError):
 class UnknownHandError(CmtError, KeyError):
     """A hand name that no registered plugin provides."""
 
-    def __init__(self, name: str, registered: list[str]):
+    def __init__(self, name: str, registered: list[str], note: str = ""):
         self.name = name
         self.registered = sorted(registered)
         listed = ", ".join(self.registered) or "(none)"
         super().__init__(
             f"unknown hand {name!r}; registered hands: {listed}. "
-            "Install the plugin that provides it or check `cmt hands`."
+            "Install the plugin that provides it or check `cmt hands`." + (f" ({note})" if note else "")
         )
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
@@ -34,13 +34,13 @@ class UnknownHandError(CmtError, KeyError):
 class UnknownSimulatorError(CmtError, KeyError):
     """A simulator name that no registered plugin provides."""
 
-    def __init__(self, name: str, registered: list[str]):
+    def __init__(self, name: str, registered: list[str], note: str = ""):
         self.name = name
         self.registered = sorted(registered)
         listed = ", ".join(self.registered) or "(none)"
         super().__init__(
             f"unknown simulator {name!r}; registered simulators: {listed}. "
-            "See `cmt simulators`."
+            "See `cmt simulators`." + (f" ({note})" if note else "")
         )
 
     def __str__(self) -> str:

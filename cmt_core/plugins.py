@@ -11,6 +11,12 @@ Entry points of the group ``cmt`` are loaded unless ``CMT_DISABLE_PLUGIN_AUTOLOA
 of the ``cmt`` distribution, so with autoload disabled nothing is registered unless
 ``builtins=True`` is passed (which registers the built-in plugin modules directly).
 Set ``CMT_TRACE_PLUGINS=1`` to print each plugin as it loads.
+
+An entry point whose module fails to import (a missing dependency, a half-installed
+package) does not stop the others: it is skipped with one warning naming it, its
+distribution and the error, listed in :attr:`Registry.broken`, and only asking for a hand
+or simulator it may provide fails, with that error. A plugin that imports but registers
+badly (duplicate names, misspelt hooks, nothing registered) stays an error.
 """
 
 from __future__ import annotations
@@ -18,7 +24,8 @@ from __future__ import annotations
 import importlib
 import os
 import sys
-from dataclasses import replace
+import warnings
+from dataclasses import dataclass, replace
 from importlib import metadata
 from typing import Iterable
 
@@ -48,11 +55,49 @@ def _env_flag(name: str) -> bool:
     return os.environ.get(name, "").strip().lower() not in ("", "0", "false", "no")
 
 
+class PluginLoadWarning(UserWarning):
+    """An installed cmt plugin failed to import and was skipped."""
+
+
+@dataclass(frozen=True)
+class BrokenPlugin:
+    """An entry point of the ``cmt`` group whose module failed to import."""
+
+    name: str  #: the entry point's name
+    value: str  #: what it points at (``module`` or ``module:attr``)
+    distribution: str  #: "name version" of the installed distribution
+    error: str  #: the import error, one line
+
+    def describe(self) -> str:
+        return (f"plugin {self.name!r} ({self.value}) of distribution '{self.distribution}' failed to load: "
+                f"{self.error}")
+
+    def may_provide(self, name: str) -> bool:
+        """Whether a hand or simulator called ``name`` plausibly comes from this plugin (its
+        entry point or distribution is named after it)."""
+        norm = lambda x: x.lower().replace("-", "_")  # noqa: E731
+        return norm(name) in (norm(self.name), norm(self.distribution.split(" ")[0])) or \
+            norm(self.distribution.split(" ")[0]).endswith("_" + norm(name))
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "entry_point": self.value, "distribution": self.distribution,
+                "broken": True, "error": self.error}
+
+
+#: broken plugins already warned about in this process (one warning each, however often the
+#: registry is built)
+_WARNED: set[tuple[str, str]] = set()
+
+
 class Registry:
     """Hands and simulators registered by plugins, with where each came from."""
 
-    def __init__(self, manager: pluggy.PluginManager):
+    def __init__(self, manager: pluggy.PluginManager, *, broken: Iterable[BrokenPlugin] = (),
+                 distributions: dict[int, str] | None = None):
         self.manager = manager
+        #: entry points that failed to import (skipped; see the module docstring)
+        self.broken: list[BrokenPlugin] = list(broken)
+        self._distributions = dict(distributions or {})
         self._hands: dict[str, HandSpec] = {}
         self._simulators: dict[str, SimulatorSpec] = {}
         self._collect()
@@ -60,11 +105,13 @@ class Registry:
     # ------------------------------------------------------------------ collection
     def _origin(self, plugin) -> tuple[str, str]:
         name = self.manager.get_name(plugin) or getattr(plugin, "__name__", repr(plugin))
-        dist = ""
-        for p, d in self.manager.list_plugin_distinfo():
-            if p is plugin:
-                dist = f"{d.project_name} {d.version}"
-        return name, dist
+        return name, self._distributions.get(id(plugin), "")
+
+    def _entry_point_plugins(self):
+        """(plugin, "distribution version") of every plugin loaded from an entry point."""
+        for plugin in self.manager.get_plugins():
+            if id(plugin) in self._distributions:
+                yield plugin, self._distributions[id(plugin)]
 
     def _collect(self) -> None:
         registered: dict[int, int] = {}  # id(plugin) -> number of specs it registered
@@ -103,7 +150,7 @@ class Registry:
 
     def _check_entry_points_registered(self, registered: dict[int, int]) -> None:
         """An entry point whose module registers nothing is an error naming where it resolved."""
-        for plugin, dist in self.manager.list_plugin_distinfo():
+        for plugin, dist in self._entry_point_plugins():
             if registered.get(id(plugin)):
                 continue
             ep = self.manager.get_name(plugin)
@@ -112,7 +159,7 @@ class Registry:
             if where is None:  # a namespace package: a bare folder named like the package
                 where = "a folder without __init__.py at " + ", ".join(map(str, getattr(plugin, "__path__", []) or ["?"]))
             raise PluginError(
-                f"entry point {ep!r} of distribution '{dist.project_name} {dist.version}' loaded module "
+                f"entry point {ep!r} of distribution '{dist}' loaded module "
                 f"{module!r} from {where}, which registers no hands or simulators; if that is not the "
                 f"installed package, a folder named {module.split('.')[0]!r} on the path (the current "
                 "directory, say) shadows it: run from elsewhere or rename the folder; otherwise call "
@@ -127,7 +174,8 @@ class Registry:
         try:
             return self._hands[name]
         except KeyError:
-            raise UnknownHandError(name, list(self._hands)) from None
+            self._raise_if_broken("hand", name)
+            raise UnknownHandError(name, list(self._hands), note=self._broken_note()) from None
 
     def load_hand(self, name: str, device: str = "cpu", **options):
         return self.hand_spec(name).load(device=device, **options)
@@ -140,7 +188,20 @@ class Registry:
         try:
             return self._simulators[name]
         except KeyError:
-            raise UnknownSimulatorError(name, list(self._simulators)) from None
+            self._raise_if_broken("simulator", name)
+            raise UnknownSimulatorError(name, list(self._simulators), note=self._broken_note()) from None
+
+    # ------------------------------------------------------------------ broken plugins
+    def _raise_if_broken(self, kind: str, name: str) -> None:
+        for b in self.broken:
+            if b.may_provide(name):
+                raise PluginError(f"{kind} {name!r} is not available: {b.describe()}. Fix or uninstall that plugin")
+
+    def _broken_note(self) -> str:
+        if not self.broken:
+            return ""
+        return "plugins that failed to load (they may provide it): " + "; ".join(
+            f"{b.name} ({b.distribution}): {b.error}" for b in self.broken)
 
     def default_simulator(self) -> SimulatorSpec:
         """The available simulator of highest priority."""
@@ -183,20 +244,36 @@ class Registry:
         return spec.load(**options)
 
 
-def _load_entry_points(pm: pluggy.PluginManager) -> None:
-    """Load the ``cmt`` entry points; a plugin that fails to import is an error naming it."""
-    try:
-        pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
-    except Exception as exc:  # import errors inside a third-party plugin
-        broken = []
-        for dist in metadata.distributions():
-            for ep in dist.entry_points:
-                if ep.group == ENTRY_POINT_GROUP and not pm.get_plugin(ep.name):
-                    broken.append(f"{ep.name} = {ep.value} (from {dist.metadata['name']})")
-        raise PluginError(
-            f"a cmt plugin failed to load: {exc!r}; entry points not loaded: {broken}. "
-            f"Fix or uninstall that plugin, or set {DISABLE_AUTOLOAD_ENV}=1 to skip entry points."
-        ) from exc
+def _one_line(exc: BaseException) -> str:
+    text = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    return " ".join(text.split())
+
+
+def _load_entry_points(pm: pluggy.PluginManager) -> tuple[list[BrokenPlugin], dict[int, str]]:
+    """Load the ``cmt`` entry points one by one; returns the broken ones and the
+    distribution ("name version") of each loaded plugin, by ``id``."""
+    broken: list[BrokenPlugin] = []
+    dists: dict[int, str] = {}
+    for dist in list(metadata.distributions()):
+        for ep in dist.entry_points:
+            if ep.group != ENTRY_POINT_GROUP or pm.get_plugin(ep.name) or pm.is_blocked(ep.name):
+                continue
+            where = f"{dist.metadata['name']} {dist.version}"
+            if any(b.name == ep.name for b in broken):
+                continue  # the same distribution seen twice on the path
+            try:
+                plugin = ep.load()
+            except Exception as exc:  # a missing dependency, a half-installed package, a syntax error
+                b = BrokenPlugin(ep.name, ep.value, where, _one_line(exc))
+                broken.append(b)
+                if (b.name, b.error) not in _WARNED:
+                    _WARNED.add((b.name, b.error))
+                    warnings.warn(f"skipped {b.describe()}; its hands and simulators are unavailable "
+                                  "(`cmt hands` and `cmt simulators` list it)", PluginLoadWarning, stacklevel=3)
+                continue
+            pm.register(plugin, name=ep.name)
+            dists[id(plugin)] = where
+    return broken, dists
 
 
 def build_registry(
@@ -219,8 +296,10 @@ def build_registry(
     pm = pluggy.PluginManager("cmt")
     pm.add_hookspecs(hookspecs)
     trace = _env_flag(TRACE_ENV)
+    broken: list[BrokenPlugin] = []
+    dists: dict[int, str] = {}
     if autoload:
-        _load_entry_points(pm)
+        broken, dists = _load_entry_points(pm)
     if builtins:
         for modname in BUILTIN_PLUGINS:
             if pm.has_plugin(modname):
@@ -237,4 +316,4 @@ def build_registry(
         pm.check_pending()
     except pluggy.PluginValidationError as exc:
         raise PluginError(f"a cmt plugin implements an unknown hook: {exc}") from exc
-    return Registry(pm)
+    return Registry(pm, broken=broken, distributions=dists)

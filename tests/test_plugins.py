@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import types
 from importlib import metadata
+from pathlib import Path
 
 import pytest
 
@@ -104,11 +105,86 @@ def test_entry_points_are_loaded_with_distribution(monkeypatch):
     assert spec.distribution == "fake-dist 9.9"
 
 
-def test_broken_entry_point_names_the_plugin(monkeypatch):
-    ep = metadata.EntryPoint(name="broken", value="no_such_module_for_cmt", group="cmt")
-    monkeypatch.setattr(metadata, "distributions", lambda **kw: iter([_FakeDist("broken-dist", [ep])]))
-    with pytest.raises(PluginError, match="broken"):
+def test_broken_entry_point_is_skipped_with_one_warning(monkeypatch):
+    from cmt_core import plugins
+
+    monkeypatch.setattr(plugins, "_WARNED", set())
+    good = _hand_plugin("fine_hand_pkg", "finehand")
+    monkeypatch.setitem(sys.modules, "fine_hand_pkg", good)
+    eps = [metadata.EntryPoint(name="brokenhand", value="no_such_module_for_cmt", group="cmt")]
+    dists = [_FakeDist("cmt-brokenhand", eps),
+             _FakeDist("fine-dist", [metadata.EntryPoint(name="finehand", value="fine_hand_pkg", group="cmt")])]
+    monkeypatch.setattr(metadata, "distributions", lambda **kw: iter(dists))
+    with pytest.warns(plugins.PluginLoadWarning) as caught:
+        reg = build_registry(autoload=True, builtins=False)
+        build_registry(autoload=True, builtins=False)  # built again: no second warning
+    assert len(caught) == 1
+    text = str(caught[0].message)
+    assert "'brokenhand'" in text and "cmt-brokenhand 9.9" in text and "No module named 'no_such_module_for_cmt'" in text
+    # the plugin that loads still works; the broken one is listed, not registered
+    assert reg.hand_names() == ["finehand"]
+    assert [b.name for b in reg.broken] == ["brokenhand"]
+    # asking for the broken plugin's hand (or simulator) fails with its load error ...
+    with pytest.raises(PluginError, match="No module named 'no_such_module_for_cmt'"):
+        reg.hand_spec("brokenhand")
+    with pytest.raises(PluginError, match="failed to load"):
+        reg.simulator_spec("brokenhand")
+    # ... and an unknown name says which plugins failed, in case one of them provides it
+    with pytest.raises(UnknownHandError, match="brokenhand \\(cmt-brokenhand 9.9\\)"):
+        reg.hand_spec("otherhand")
+
+
+def test_registration_errors_of_a_loaded_plugin_stay_errors_beside_a_broken_one(monkeypatch):
+    from cmt_core import plugins
+
+    monkeypatch.setattr(plugins, "_WARNED", set())
+    monkeypatch.setitem(sys.modules, "dup_a", _hand_plugin("dup_a", "samehand"))
+    monkeypatch.setitem(sys.modules, "dup_b", _hand_plugin("dup_b", "samehand"))
+    dists = [_FakeDist("broken-dist", [metadata.EntryPoint(name="broken2", value="no_such_module_2", group="cmt")]),
+             _FakeDist("a", [metadata.EntryPoint(name="dup_a", value="dup_a", group="cmt")]),
+             _FakeDist("b", [metadata.EntryPoint(name="dup_b", value="dup_b", group="cmt")])]
+    monkeypatch.setattr(metadata, "distributions", lambda **kw: iter(dists))
+    with pytest.warns(plugins.PluginLoadWarning), pytest.raises(PluginError, match="registered twice"):
         build_registry(autoload=True, builtins=False)
+
+
+def _broken_distribution(root):
+    """An installed-looking distribution (a .dist-info folder on the path) whose entry point
+    imports a module that imports a package that is not installed."""
+    (root / "cmt_brokenhand").mkdir()
+    (root / "cmt_brokenhand" / "__init__.py").write_text("import a_dependency_that_is_not_installed\n")
+    info = root / "cmt_brokenhand-0.3.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: cmt-brokenhand\nVersion: 0.3\n")
+    (info / "entry_points.txt").write_text("[cmt]\nbrokenhand = cmt_brokenhand\n")
+    return root
+
+
+def test_a_broken_installed_plugin_leaves_the_commands_working(tmp_path):
+    """`cmt hands` and `cmt simulators` list it; a built-in hand still works; asking for its
+    hand fails at once with the import error."""
+    import os
+    import subprocess
+
+    root = _broken_distribution(tmp_path)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
+    run = lambda *a: subprocess.run([sys.executable, "-m", "cmt_core.cli", *a], capture_output=True, text=True,  # noqa: E731
+                                    env=env, cwd=tmp_path, timeout=120)
+    hands = run("hands")
+    assert hands.returncode == 0, hands.stderr
+    assert "brokenhand (broken)" in hands.stdout and "shadowhand" in hands.stdout
+    assert "a_dependency_that_is_not_installed" in hands.stdout
+    warnings_ = [line for line in hands.stderr.splitlines() if "brokenhand" in line]
+    assert len(warnings_) == 1 and warnings_[0].startswith("cmt: warning: ") and "cmt-brokenhand 0.3" in warnings_[0]
+    sims = run("simulators")
+    assert sims.returncode == 0 and "brokenhand (broken)" in sims.stdout, sims.stderr
+    template = Path(cmt_core.__file__).parent / "assets" / "templates" / "mug_hold_handle_shadowhand.json"
+    maps = run("maps", "--grasps", str(template), "--out", str(tmp_path / "m.npz"), "--points", "256")
+    assert maps.returncode == 0, maps.stderr
+    asked = run("demo", "--hand", "brokenhand", "--out", str(tmp_path / "demo"))
+    assert asked.returncode == 1
+    assert "a_dependency_that_is_not_installed" in asked.stderr and "Traceback" not in asked.stderr
+    assert not (tmp_path / "demo").exists()
 
 
 def test_disable_autoload_env(monkeypatch):

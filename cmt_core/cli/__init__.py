@@ -13,7 +13,7 @@ import os
 import sys
 
 from ..errors import CmtError
-from ._common import check_declared_outputs
+from ._common import check_declared_outputs, warning_format
 
 #: sub-command modules, in the order ``cmt --help`` lists them
 COMMAND_MODULES: tuple[str, ...] = (
@@ -65,8 +65,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        check_declared_outputs(args)
-        return int(args.func(args) or 0)
+        with warning_format():
+            check_declared_outputs(args)
+            return int(args.func(args) or 0)
     except CmtError as exc:
         print(f"cmt {args.command}: error: {exc}", file=sys.stderr)
         return 1

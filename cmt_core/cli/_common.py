@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
+from contextlib import contextmanager
 
 
 def add_parser(sub, name: str, help: str, example: str, description: str | None = None) -> argparse.ArgumentParser:
@@ -47,3 +49,56 @@ def print_table(rows: list[dict], columns: list[str]) -> None:
     print("  ".join("-" * widths[c] for c in columns))
     for r in rows:
         print("  ".join(str(r.get(c, "")).ljust(widths[c]) for c in columns))
+
+
+#: third-party loggers whose warnings are about their own internals (mesh repair notes,
+#: unread URDF elements) rather than anything a cmt user can act on: only errors pass
+QUIET_LOGGERS = ("trimesh", "yourdfpy", "pytorch_kinematics")
+
+
+class _WarningFormat:
+    """Every warning of a command as one line, ``cmt: warning: ...``, each text once."""
+
+    def __init__(self, stream=None):
+        self.stream = stream
+        self.seen: set[str] = set()
+
+    def show(self, message, category, filename, lineno, file=None, line=None) -> None:
+        text = " ".join(str(message).split())
+        if text in self.seen:
+            return
+        self.seen.add(text)
+        print(f"cmt: warning: {text}", file=self.stream or sys.stderr, flush=True)
+
+
+class _LogHandler(logging.Handler):
+    """Log records as ``cmt: warning: ...`` on the stderr of the moment (tests swap it)."""
+
+    def emit(self, record) -> None:
+        text = " ".join(record.getMessage().split())
+        print(f"cmt: {record.levelname.lower()}: {text}", file=sys.stderr, flush=True)
+
+
+@contextmanager
+def warning_format():
+    """While a command runs: Python warnings and log records (WARNING and above) go to
+    stderr as ``cmt: warning: ...`` lines, without source lines, each distinct text once;
+    the loggers of :data:`QUIET_LOGGERS` only report errors. Restored afterwards."""
+    import warnings
+
+    fmt = _WarningFormat()
+    handler = _LogHandler(logging.WARNING)
+    root = logging.getLogger()
+    quiet = {name: logging.getLogger(name).level for name in QUIET_LOGGERS}
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = fmt.show
+        root.addHandler(handler)
+        for name in quiet:
+            logging.getLogger(name).setLevel(logging.ERROR)
+        try:
+            yield
+        finally:
+            root.removeHandler(handler)
+            for name, level in quiet.items():
+                logging.getLogger(name).setLevel(level)

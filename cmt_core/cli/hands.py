@@ -3,6 +3,8 @@ picture), write a plugin package from a URDF (``new``), fit primitives to collis
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 from ._common import add_parser, print_json, print_table
 
 
@@ -140,11 +142,13 @@ def run(args) -> int:
         if not args.name:
             raise SystemExit("cmt hands show: give a hand name (see `cmt hands`)")
         return show(registry, args)
-    infos = [describe(registry, n) for n in registry.hand_names()]
+    with quiet_backend_notices():  # the backend column says which backend each hand uses
+        infos = [describe(registry, n) for n in registry.hand_names()]
+    broken = registry.broken
     if args.json:
-        print_json(infos)
+        print_json(infos + [b.to_dict() for b in broken])
         return 0
-    if not infos:
+    if not infos and not broken:
         print("no hands registered (is CMT_DISABLE_PLUGIN_AUTOLOAD set?)")
         return 0
     rows = [
@@ -160,5 +164,23 @@ def run(args) -> int:
         }
         for i in infos
     ]
+    rows += [{"name": f"{b.name} (broken)", "backend": "-", "D": "-", "P": "-", "K": "-", "parts": "-",
+              "plugin": b.name, "distribution": b.distribution} for b in broken]
     print_table(rows, ["name", "backend", "D", "P", "K", "parts", "plugin", "distribution"])
+    for b in broken:
+        print(f"broken: {b.describe()}")
     return 0
+
+
+@contextmanager
+def quiet_backend_notices():
+    """Silence the hands' load-time notices (which backend a hand runs on) while listing."""
+    import logging
+
+    logger = logging.getLogger("cmt.hands")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)

@@ -45,6 +45,10 @@ def describe(registry) -> list[dict]:
             }
         )
     rows.sort(key=lambda r: (-r["priority"], r["name"]))
+    for b in registry.broken:
+        rows.append({"name": b.name, "available": False, "why_not": f"plugin failed to load: {b.error}",
+                     "priority": None, "default": False, "plugin": b.name, "distribution": b.distribution,
+                     "summary": "", "broken": True})
     return rows
 
 
@@ -60,9 +64,9 @@ def run(args) -> int:
         return 0
     table = [
         {
-            "name": r["name"] + (" *" if r["default"] else ""),
+            "name": r["name"] + (" *" if r["default"] else "") + (" (broken)" if r.get("broken") else ""),
             "available": "yes" if r["available"] else "no",
-            "priority": r["priority"],
+            "priority": "-" if r["priority"] is None else r["priority"],
             "plugin": r["plugin"],
             "why not": r["why_not"],
         }

@@ -18,6 +18,7 @@ from ..errors import DescriptionError
 from .articulated import ArticulatedHand
 from .description import HandDescription, MimicRule, parse_urdf
 from .kinematics import LevelKinematics
+from .urdf_tools import build_chain
 
 _MOVING = ("revolute", "continuous", "prismatic")
 
@@ -56,8 +57,6 @@ class URDFHand(ArticulatedHand):
         surface_points: int | None = None,
         fk: Literal["levels", "pytorch-kinematics"] = "levels",
     ):
-        import pytorch_kinematics as pk
-
         desc = description if isinstance(description, HandDescription) else HandDescription.from_file(description)
         self.description = desc
         self.name = name or desc.name
@@ -68,7 +67,7 @@ class URDFHand(ArticulatedHand):
         facts = parse_urdf(desc.urdf)
         self._facts = facts
         self._urdf_path = str(desc.urdf)
-        self.chain = pk.build_chain_from_urdf(desc.urdf.read_bytes()).to(dtype=dtype, device=self.device)
+        self.chain = build_chain(desc.urdf.read_bytes(), str(desc.urdf)).to(dtype=dtype, device=self.device)
         full_names = list(self.chain.get_joint_parameter_names())
         rules = {r.joint: r for r in (*facts.mimic, *desc.mimic, *extra_mimic)}
         for j, r in rules.items():

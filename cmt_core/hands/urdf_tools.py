@@ -50,3 +50,29 @@ def collision_only_urdf(path: str | Path, out_dir: str | Path | None = None) -> 
                 mesh.set("filename", str((path.parent / fn).resolve()))
     # atomic with a unique temporary name: parallel workers may write the same file
     return atomic_write_bytes(out, ET.tostring(root, encoding="utf-8", xml_declaration=True))
+
+
+def build_chain(urdf_bytes: bytes, source: str = "<urdf>"):
+    """pytorch-kinematics' chain of a URDF, without its parser's per-element messages.
+
+    The parser reports every tag and attribute it does not read ('Unknown attribute "name"
+    in .../visual', one line each; hundreds for some third-party URDFs) straight to stderr.
+    None of them touch the kinematics, so they are collected and logged once, at debug level,
+    on the ``cmt.hands`` logger.
+    """
+    import logging
+
+    import pytorch_kinematics as pk
+    from pytorch_kinematics.urdf_parser_py.xml_reflection import core
+
+    skipped: list[str] = []
+    previous = core.on_error
+    core.on_error = skipped.append
+    try:
+        chain = pk.build_chain_from_urdf(urdf_bytes)
+    finally:
+        core.on_error = previous
+    if skipped:
+        logging.getLogger("cmt.hands").debug(
+            "%s: the kinematics parser skipped %d elements it does not read (first: %s)", source, len(skipped), skipped[0])
+    return chain

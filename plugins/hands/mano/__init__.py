@@ -31,6 +31,7 @@ from cmt_core.plugins import hookimpl
 from cmt_core.specs import HandSpec
 
 logger = logging.getLogger("cmt.hands.mano")
+_BUILTIN_NOTICE_SHOWN = False
 
 #: environment variables naming the official model file (first set one wins)
 MODEL_ENV_VARS: tuple[str, ...] = ("CMT_MANO_MODEL", "MANO_MODEL_PATH")
@@ -95,10 +96,14 @@ def _load(
     from .builtin import ManoBuiltinHand
 
     hand = ManoBuiltinHand(betas=betas, device=device, surface_points=surface_points)
-    logger.warning(
+    global _BUILTIN_NOTICE_SHOWN
+    # once per process: a command that loads the hand several times says it once
+    logger.log(
+        logging.INFO if _BUILTIN_NOTICE_SHOWN else logging.WARNING,
         "mano: backend mano-builtin (an articulated approximation of the MANO hand); "
         "pass model_path=... or set %s to use the official MANO_RIGHT.pkl", MODEL_ENV_VARS[0],
     )
+    _BUILTIN_NOTICE_SHOWN = True
     return hand
 
 
