@@ -15,7 +15,7 @@ import sys
 from ..errors import CmtError
 from ._common import check_declared_outputs, warning_format
 
-#: sub-command modules, in the order ``cmt --help`` lists them
+#: sub-commands, in the order ``cmt --help`` lists them (module: the name, '-' as '_')
 COMMAND_MODULES: tuple[str, ...] = (
     "hands",
     "simulators",
@@ -26,11 +26,14 @@ COMMAND_MODULES: tuple[str, ...] = (
     "transfer",
     "evaluate",
     "show",
+    "import",
     "data",
     "train",
     "eval-model",
     "bench",
 )
+#: sub-commands whose module has another name (``import`` is a Python keyword)
+MODULE_NAMES: dict[str, str] = {"import": "import_grasps"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,10 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
+        module_name = f"{__name__}.{MODULE_NAMES.get(name, name.replace('-', '_'))}"
         try:
-            module = importlib.import_module(f"{__name__}.{name.replace('-', '_')}")
+            module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
-            if exc.name == f"{__name__}.{name.replace('-', '_')}":
+            if exc.name == module_name:
                 continue  # command not part of this build
             raise
         module.register(sub)
