@@ -14,7 +14,7 @@ from .model_store import (
 )
 from .pipeline import STAGES, TransferError, TransferPipeline, transfer
 from .result import TransferResult, summary_row
-from .task_match import TaskMatch, TaskMatcher, UnknownTaskWarning
+from .task_match import TaskMatch, TaskMatcher, TaskReadAsWarning, UnknownTaskWarning
 
 __all__ = [
     "CHECKPOINT_ENV",
@@ -24,6 +24,7 @@ __all__ = [
     "DeviceUnavailableError",
     "TaskMatch",
     "TaskMatcher",
+    "TaskReadAsWarning",
     "TransferConfig",
     "TransferError",
     "TransferPipeline",

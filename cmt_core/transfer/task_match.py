@@ -1,9 +1,12 @@
 """Does the model know a task? Compare a task text with the texts it was trained on.
 
-The model was trained on the task catalogue (:mod:`cmt_core.data.tasks`) plus one
-task-free text per category ("grasp the mug"). A text that matches none of them closely
-still runs (the text encoder embeds anything) but the maps may ignore it, so the pipeline
-warns.
+The model was trained on the task catalogue (:mod:`cmt_core.data.tasks`, each task in
+several wordings) plus one task-free text per category ("grasp the mug"). The model embeds
+whatever text it is given, so a text that is not one of those still runs; what changes is
+how much the maps can follow it. Every such text is reported: with the closest known text
+and its similarity (:class:`TaskReadAsWarning`) when the similarity reaches
+:data:`MIN_SIMILARITY`, as unknown (:class:`UnknownTaskWarning`) below it. Only a
+catalogue text itself (any case and punctuation) passes without a word.
 """
 
 from __future__ import annotations
@@ -13,9 +16,16 @@ from dataclasses import dataclass
 
 import torch
 
-#: cosine similarity (text embeddings) below which a task counts as unknown; MiniLM puts
-#: paraphrases of one task at 0.6-0.9 and unrelated sentences at 0.0-0.3
-MIN_SIMILARITY = 0.5
+#: cosine similarity (the shipped model's MiniLM text embeddings) from which a text counts as
+#: a wording of a known task. ``benchmarks/task_similarity.py`` measures where it falls: a
+#: catalogue wording left out and matched against the rest, new wordings of known tasks, and
+#: texts that are no task at all but name a catalogue object ("juggle the mug on one finger")
+#: (the figures are in docs/tasks.md)
+MIN_SIMILARITY = 0.75
+
+
+class TaskReadAsWarning(UserWarning):
+    """The task text is not in the catalogue; the model reads it near a known task."""
 
 
 class UnknownTaskWarning(UserWarning):
@@ -27,10 +37,12 @@ class TaskMatch:
     text: str  #: the query
     closest: str  #: the closest known text
     similarity: float  #: cosine similarity of their embeddings (1.0 for an exact match)
-    known: bool  #: similarity >= MIN_SIMILARITY
+    known: bool  #: similarity >= the threshold
+    exact: bool = False  #: the text is a catalogue text (any case and punctuation)
 
     def to_dict(self) -> dict:
-        return {"text": self.text, "closest": self.closest, "similarity": round(self.similarity, 4), "known": self.known}
+        return {"text": self.text, "closest": self.closest, "similarity": round(self.similarity, 4), "known": self.known,
+                "exact": self.exact}
 
 
 def known_task_texts(extra: list[str] | None = None) -> list[str]:
@@ -58,7 +70,7 @@ class TaskMatcher:
         q = normalize_text(text)
         for k in self.known:
             if normalize_text(k) == q:
-                return TaskMatch(text, k, 1.0, True)
+                return TaskMatch(text, k, 1.0, True, exact=True)
         if self._embeddings is None:
             self._embeddings = torch.nn.functional.normalize(self.encoder.encode(self.known).float(), dim=-1)
         e = torch.nn.functional.normalize(self.encoder.encode([text]).float(), dim=-1)
@@ -68,9 +80,20 @@ class TaskMatcher:
         return TaskMatch(text, self.known[i], s, s >= self.threshold)
 
     def check(self, text: str) -> TaskMatch:
-        """:meth:`match`, warning with :class:`UnknownTaskWarning` when the task is unknown."""
+        """:meth:`match`, saying which known text the task was read as: a
+        :class:`TaskReadAsWarning` for a known task in other words, an
+        :class:`UnknownTaskWarning` below the threshold; nothing for a catalogue text."""
         m = self.match(text)
-        if not m.known:
+        if m.exact:
+            return m
+        if m.known:
+            warnings.warn(
+                f"task {text!r} is not one the model was trained on; the closest is {m.closest!r} "
+                f"(similarity {m.similarity:.2f} >= {self.threshold}), read as that task",
+                TaskReadAsWarning,
+                stacklevel=3,
+            )
+        else:
             warnings.warn(
                 f"task {text!r} resembles none of the tasks the model was trained on (closest: "
                 f"{m.closest!r}, similarity {m.similarity:.2f} < {self.threshold}); sampling anyway, "
