@@ -1,21 +1,28 @@
-"""Grasp files (DESIGN.md §8): JSON, metres, right-handed, joints by name.
+"""Grasp files: JSON, metres, right-handed, joints by name (docs/grasp_file.md).
 
 ::
 
     {"hand": "shadowhand", "units": "m",
-     "object": {"mesh": "mug.obj", "scale": 1.0},
+     "object": {"mesh": "mug.obj", "scale": 1.0, "mesh_given": "data/mug.obj",
+                "mesh_absolute": "/home/me/data/mug.obj", "mesh_sha256": "9f2c..."},
      "task": "hold the mug by its handle",
      "grasps": [{"root": {"translation": [0, 0, 0], "quaternion_wxyz": [1, 0, 0, 0]},
                  "joints": {"FFJ4": 0.0, ...},
                  "metrics": {"penetration_mm": 1.2, "coverage": 0.35, "sim_success": true}}]}
 
-The object mesh path is relative to the grasp file. Writes are atomic.
+``object.mesh`` is relative to the grasp file's folder; ``mesh_given`` is the path as the
+user gave it, ``mesh_absolute`` its absolute form (symbolic links kept) and ``mesh_sha256``
+its content hash. A file that moved finds its mesh by the relative path, the absolute one,
+then next to itself; files with only ``mesh`` and ``scale`` still load. Writes are atomic.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,6 +65,8 @@ class GraspSet:
     task: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
+    #: more about the mesh: ``mesh_given``, ``mesh_absolute``, ``mesh_sha256`` (see :func:`mesh_reference`)
+    object_info: dict[str, Any] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ conversion
     @classmethod
@@ -107,14 +116,58 @@ class GraspSet:
         rot = quaternion_to_matrix(quat)
         return hand.make_pose(trans.to(hand.device), rot.to(hand.device), torch.stack(joints))
 
-    def object_path(self) -> Path | None:
-        """Absolute path of the object mesh (resolved against the file's folder)."""
+    def set_object(self, mesh: str | os.PathLike, grasp_file: str | os.PathLike, scale: float | None = None) -> None:
+        """Name ``mesh`` (a path as the user gave it) as the object, for a file saved at ``grasp_file``."""
+        info = mesh_reference(mesh, grasp_file)
+        self.object_mesh = info.pop("mesh")
+        self.object_info = info
+        if scale is not None:
+            self.object_scale = float(scale)
+
+    def object_candidates(self) -> list[Path]:
+        """Where the object mesh may be, in the order tried: the recorded path (relative to
+        the file's folder), its absolute form when it was recorded, the same name next to the file."""
         if self.object_mesh is None:
-            return None
+            return []
         p = Path(self.object_mesh)
-        if not p.is_absolute() and self.path is not None:
-            p = self.path.parent / p
-        return p
+        out = [p if p.is_absolute() or self.path is None else self.path.parent / p]
+        if self.object_info.get("mesh_absolute"):
+            out.append(Path(self.object_info["mesh_absolute"]))
+        if self.path is not None:
+            out.append(self.path.parent / p.name)
+        unique: list[Path] = []
+        for c in out:
+            if c not in unique:
+                unique.append(c)
+        return unique
+
+    def object_path(self) -> Path | None:
+        """Path of the object mesh: the first of :meth:`object_candidates` that exists (else
+        the first, for the caller to report); ``None`` when the file names no mesh. A mesh found
+        by a fallback whose content differs from the recorded hash gives a warning."""
+        candidates = self.object_candidates()
+        if not candidates:
+            return None
+        for i, c in enumerate(candidates):
+            if c.exists():
+                want = self.object_info.get("mesh_sha256")
+                if i > 0 and want and c.is_file() and file_sha256(c) != want:
+                    warnings.warn(f"{self._where()}the object mesh found at {c} differs from the one the file was "
+                                  f"written with (content hash); using it anyway", stacklevel=2)
+                return c
+        return candidates[0]
+
+    def require_object_path(self) -> Path:
+        """:meth:`object_path`, or :class:`GraspFileError` naming every path tried."""
+        path = self.object_path()
+        if path is None:
+            raise GraspFileError(f"{self._where()}the grasp file names no object mesh ('object': {{'mesh': ...}}); "
+                                 "pass the object (--object MESH)")
+        if not path.exists():
+            tried = ", ".join(str(c) for c in self.object_candidates())
+            raise GraspFileError(f"{self._where()}its object mesh {self.object_mesh!r} is not at {tried}; put the mesh "
+                                 "next to the grasp file or pass it (--object MESH)")
+        return path
 
     def _where(self) -> str:
         return f"{self.path}: " if self.path else ""
@@ -123,12 +176,44 @@ class GraspSet:
     def to_dict(self) -> dict:
         out = {"hand": self.hand, "units": FORMAT_UNITS}
         if self.object_mesh is not None:
-            out["object"] = {"mesh": self.object_mesh, "scale": self.object_scale}
+            out["object"] = {"mesh": self.object_mesh, "scale": self.object_scale, **self.object_info}
         if self.task is not None:
             out["task"] = self.task
         out.update(self.extra)
         out["grasps"] = [g.to_dict() for g in self.grasps]
         return out
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes; of a folder (convex pieces), over its files' names and bytes."""
+    h = hashlib.sha256()
+    path = Path(path)
+    files = sorted(f for f in path.iterdir() if f.is_file()) if path.is_dir() else [path]
+    for f in files:
+        if path.is_dir():
+            h.update(f.name.encode() + b"\0")
+        with open(f, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()
+
+
+def mesh_reference(mesh: str | os.PathLike, grasp_file: str | os.PathLike) -> dict[str, str]:
+    """The ``object`` entries naming ``mesh`` in a grasp file written at ``grasp_file``:
+    ``mesh`` relative to the file's folder, ``mesh_given`` as passed, ``mesh_absolute``
+    (symbolic links kept, so a link and its target stay what the user named) and, when the
+    mesh exists, ``mesh_sha256``."""
+    given = os.fspath(mesh)
+    absolute = os.path.abspath(given)
+    folder = os.path.abspath(os.path.dirname(os.fspath(grasp_file)) or ".")
+    try:
+        rel = os.path.relpath(absolute, folder)
+    except ValueError:  # another drive (Windows)
+        rel = absolute
+    info = {"mesh": rel, "mesh_given": given, "mesh_absolute": absolute}
+    if os.path.exists(absolute):
+        info["mesh_sha256"] = file_sha256(absolute)
+    return info
 
 
 def _fail(path, msg) -> GraspFileError:
@@ -184,18 +269,24 @@ def parse_grasp_dict(raw: Any, path: str | Path = "<dict>") -> GraspSet:
         task=raw.get("task"),
         extra={k: v for k, v in raw.items() if k not in known},
         path=Path(path) if not isinstance(path, Path) else path,
+        object_info={k: v for k, v in obj.items() if k not in ("mesh", "scale")},
     )
 
 
 def load_grasp_file(path: str | Path) -> GraspSet:
     """Read and validate a grasp file."""
+    from .file_kinds import detect_kind, wrong_kind_message
+
     path = Path(path)
     if not path.is_file():
-        raise GraspFileError(f"grasp file {path} does not exist")
+        raise GraspFileError(f"grasp file {path} does not exist" if not path.exists() else f"{path} is a folder, not a grasp file")
+    kind = detect_kind(path)
+    if kind not in ("grasp file", "unknown"):
+        raise GraspFileError(wrong_kind_message(path, kind, "grasp file"))
     try:
         raw = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise GraspFileError(f"{path}: not valid JSON ({exc})") from exc
+        raise GraspFileError(f"{path}: not a grasp file (not valid JSON: {exc})") from exc
     return parse_grasp_dict(raw, path)
 
 

@@ -30,9 +30,44 @@ __all__ = (
     "atomic_write_json",
     "atomic_write_text",
     "file_mode",
+    "in_flight",
+    "remove_in_flight",
     "parse_shard",
     "stable_seed",
 )
+
+
+#: temporary files and folders being written now, and inputs a command made for itself and
+#: removes when it fails: :func:`remove_in_flight` deletes what is left when the process has
+#: to stop at once (a second Ctrl-C, or one the work does not yield to in time)
+_IN_FLIGHT: dict[str, bool] = {}
+
+
+@contextmanager
+def in_flight(path: str | os.PathLike, folder: bool = False) -> Iterator[Path]:
+    """Name ``path`` as in progress for the duration of the block (see :func:`remove_in_flight`)."""
+    key = os.fspath(path)
+    _IN_FLIGHT[key] = folder
+    try:
+        yield Path(path)
+    finally:
+        _IN_FLIGHT.pop(key, None)
+
+
+def remove_in_flight() -> list[str]:
+    """Delete every path currently in flight; returns those removed (for a hard exit)."""
+    removed = []
+    for key, folder in list(_IN_FLIGHT.items()):
+        try:
+            if folder:
+                shutil.rmtree(key)
+            else:
+                os.unlink(key)
+            removed.append(key)
+        except OSError:
+            pass
+        _IN_FLIGHT.pop(key, None)
+    return removed
 
 
 def file_mode() -> int:
@@ -53,18 +88,19 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], Any], *, 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, file_mode())
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            if fsync:
-                fh.flush()
-                os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with in_flight(tmp):
+        try:
+            os.fchmod(fd, file_mode())
+            with os.fdopen(fd, "wb") as fh:
+                write(fh)
+                if fsync:
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
     return path
 
 
@@ -98,11 +134,12 @@ def atomic_directory(dest: str | os.PathLike) -> Iterator[Path]:
     tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with in_flight(tmp, folder=True):
+        try:
+            yield tmp
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     old = None
     if dest.exists():
         old = dest.with_name(f".{dest.name}.{os.getpid()}.old")

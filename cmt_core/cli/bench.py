@@ -9,6 +9,7 @@ import shlex
 from pathlib import Path
 
 from ._common import add_parser, declare_outputs, print_json
+from .checks import Checker, count, declare_checks, shard
 
 EXAMPLE = (
     "OMP_NUM_THREADS=1 cmt bench --out bench/quick --profile quick          # ~15 min on 2 CPU cores\n"
@@ -42,7 +43,7 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (records, data, report)")
     p.add_argument("--profile", default="quick", choices=["quick", "cpu", "default", "full"], help="benchmark size (default quick)")
     p.add_argument("--hands", nargs="+", metavar="HAND", help="hands of the per-embodiment tables (default: the profile's)")
-    p.add_argument("--shard", metavar="K/N", help="run only the K-th of N blocks of cells (K from 0)")
+    p.add_argument("--shard", type=shard, metavar="K/N", help="run only the K-th of N blocks of cells (K from 0)")
     p.add_argument("--data", metavar="DIR", help="ground-truth dataset folder (default OUT/data; built when absent)")
     p.add_argument("--checkpoint", metavar="DIR", help="transfer model (default: $CMT_CHECKPOINT or the shipped one)")
     p.add_argument("--ablations", metavar="DIR", help="folder with one checkpoint sub-folder per ablation")
@@ -51,13 +52,23 @@ def register(sub) -> None:
                    help="root of the real reference data, YCB scans in DIR/objects/ycb (default: $CMT_REFERENCE_DIR; "
                         "none: no real-object tables)")
     p.add_argument("--ycb", metavar="DIR", help="the YCB scans' folder itself (overrides --reference; default: $CMT_YCB)")
-    p.add_argument("--limit", type=int, metavar="N", help="run at most N cells, then merge (a smoke run)")
+    p.add_argument("--limit", type=count(1), metavar="N", help="run at most N cells, then merge (a smoke run)")
     p.add_argument("--merge", action="store_true", help="only build the report from the records present")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1; shard across processes instead)")
+    p.add_argument("--threads", type=count(1), default=1, help="torch CPU threads (default 1; shard across processes instead)")
     p.add_argument("--json", action="store_true", help="print the summary (and every table's figures) as JSON")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([], [a.out]))
+
+
+def check(args) -> None:
+    c = Checker(args)
+    c.hands(args.hands)
+    c.simulator(args.simulator)
+    c.checkpoint(args.checkpoint)
+    for flag, path in (("--ablations", args.ablations), ("--reference", args.reference), ("--ycb", args.ycb)):
+        c.exists(path, flag, "folder")
 
 
 def options_from_args(args):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
+from .checks import Checker, count, declare_checks, positive, shard
 
 
 def register(sub) -> None:
@@ -13,7 +14,7 @@ def register(sub) -> None:
         "cmt data build --out data --hands shadowhand --profile default\n"
         "  cmt data build --out data --hands shadowhand mano --profile full --shard 3/16   # one of 16 jobs\n"
         "  cmt data merge data                                                          # after all shards\n"
-        "  cmt data build --out ycb_data --meshes ../shared/reference/objects/ycb --hands mano --profile tiny",
+        "  cmt data build --out my_data --meshes my_meshes --hands mano --profile tiny   # my_meshes/<category>/<mesh>",
         description=(
             "Build the training set: generated category instances (or --meshes FOLDER/<category>/<mesh>), "
             "their clouds, task-part-constrained template grasps, ground-truth target grasps (template grasps "
@@ -31,18 +32,37 @@ def register(sub) -> None:
                    help="tiny | default | transfer | full; `cmt data profiles` prints each (default: tiny)")
     p.add_argument("--categories", nargs="+", help="restrict to these categories")
     p.add_argument("--meshes", help="folder of user meshes (<category>/<name>.obj) instead of generated categories")
-    p.add_argument("--scale", type=float, default=1.0, help="scale of the user meshes (0.001 for millimetres)")
-    p.add_argument("--shard", metavar="K/N", help="process every N-th work item starting at K (0-based)")
-    p.add_argument("--limit", type=int, help="stop after this many work items that needed work")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scale", type=positive, default=1.0, help="scale of the user meshes (0.001 for millimetres)")
+    p.add_argument("--shard", type=shard, metavar="K/N", help="process every N-th work item starting at K (0-based)")
+    p.add_argument("--limit", type=count(1), help="stop after this many work items that needed work")
+    p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--simulator", help="simulator name (default: the best available), or 'none'")
     p.add_argument("--json", action="store_true", help="print the manifest's counts and yields as JSON")
-    p.add_argument("--threads", type=int, default=1,
+    p.add_argument("--threads", type=count(1), default=1,
                    help="torch CPU threads (default 1: the batches are small, and on a shared 2-core machine "
                         "2 threads ran a tiny build 6x slower than 1; shard across processes instead)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, _outputs)
+
+
+def check(args) -> None:
+    from ..synthesis.errors import DatasetError
+
+    if args.action == "build":
+        from ..data.dataset import PROFILES
+
+        if not args.out:
+            raise DatasetError("cmt data build: --out DIR is required")
+        if args.profile not in PROFILES:
+            raise DatasetError(f"unknown --profile {args.profile!r}; profiles: {', '.join(PROFILES)} (`cmt data profiles`)")
+        c = Checker(args)
+        c.hands(args.hands)
+        c.simulator(args.simulator, allow_none=True)
+        c.exists(args.meshes, "--meshes", "folder")
+    elif args.action == "merge" and not (args.dir or args.out):
+        raise DatasetError("cmt data merge: give the dataset folder (cmt data merge DIR)")
 
 
 def _outputs(args):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from ._common import add_parser, declare_outputs, print_json
+from .checks import MAX_NUM, Checker, count, declare_checks
 
 
 def register(sub) -> None:
@@ -22,36 +23,42 @@ def register(sub) -> None:
     )
     p.add_argument("--hand", default="shadowhand", help="hand to produce grasps for (default shadowhand; see `cmt hands`)")
     p.add_argument("--out", default="cmt_demo", metavar="DIR", help="output folder (default ./cmt_demo)")
-    p.add_argument("--num", type=int, default=8, metavar="N", help="grasps (default 8)")
+    p.add_argument("--num", type=count(1, MAX_NUM), default=8, metavar="N", help="grasps (default 8)")
     p.add_argument("--no-simulate", action="store_true", help="skip the simulation")
     p.add_argument("--simulator", metavar="NAME", help="simulator (default: best available)")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures")
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: the shipped one)")
     p.add_argument("--device", default="cpu")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([], [a.out]))
+
+
+def check(args) -> None:
+    c = Checker(args)
+    c.hand(args.hand)
+    if not args.no_simulate:
+        c.simulator(args.simulator)
+    c.checkpoint(args.checkpoint)
+    c.device(args.device)
+    c.num(args.num, "demo")
 
 
 def run(args) -> int:
     import time
-    import warnings
 
     from ..transfer.demo import DEMO_TASK, run_demo
     from .transfer import print_summary
 
     t0 = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        demo = run_demo(
-            args.hand, args.out, num=args.num, simulate=not args.no_simulate, simulator=args.simulator,
-            pictures=not args.no_pictures, checkpoint=args.checkpoint, device=args.device, seed=args.seed,
-            progress=not args.no_progress,
-        )
-    for w in caught:
-        print(f"cmt demo: warning: {w.message}", file=sys.stderr)
+    demo = run_demo(
+        args.hand, args.out, num=args.num, simulate=not args.no_simulate, simulator=args.simulator,
+        pictures=not args.no_pictures, checkpoint=args.checkpoint, device=args.device, seed=args.seed,
+        progress=not args.no_progress,
+    )
     summary = demo.result.summary()
     summary["files"] = demo.files
     summary["wall_s"] = round(time.perf_counter() - t0, 2)

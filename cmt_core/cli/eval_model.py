@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ._common import add_parser, print_json
+from .checks import Checker, count, declare_checks
 
 COLUMNS = ("contact_rms", "contact_iou", "part_acc", "direction_cos")
 
@@ -29,13 +30,22 @@ def register(sub) -> None:
     p.add_argument("--split", choices=["seen", "unseen"], default="seen")
     p.add_argument("--held-out", metavar="REGEX",
                    help="object ids held out of training (default: the checkpoint's train.val_objects, else '_000[78]$')")
-    p.add_argument("--max-pairs", type=int, default=96, help="score at most this many pairs, spread evenly (default 96)")
-    p.add_argument("--steps", type=int, default=50, help="DDIM steps (default 50)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-pairs", type=count(1), default=96, help="score at most this many pairs, spread evenly (default 96)")
+    p.add_argument("--steps", type=count(1), default=50, help="DDIM steps (default 50)")
+    p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", action="store_true", help="print the scores as JSON")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    declare_checks(p, check)
+
+
+def check(args) -> None:
+    c = Checker(args)
+    c.checkpoint(args.checkpoint)
+    for d in args.data:
+        c.exists(d, "--data", "folder")
+    c.device(args.device)
 
 
 def run(args) -> int:

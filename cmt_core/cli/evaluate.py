@@ -7,6 +7,14 @@ import sys
 
 from ..sim.physics import DEFAULT_PRESET, PRESET_NAMES
 from ._common import add_parser, declare_outputs, print_json, print_table
+from .checks import Checker, count, declare_checks, non_negative, positive
+
+#: the example of --help (tests run it as written, from the repository root)
+EXAMPLE = (
+    "cmt evaluate --grasps cmt_core/assets/templates/mug_hold_handle_inspire.json --simulator geometry "
+    "--out out/mug_eval.json\n"
+    "  cmt evaluate --grasps out/mug_inspire.json --preset dexgraspbench --workers 2"
+)
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
@@ -16,9 +24,9 @@ def register(sub) -> None:
         sub,
         "evaluate",
         "simulate the grasps of a grasp file (success rate, penetration, coverage)",
-        "cmt evaluate --grasps out/mug_shadowhand.json --protocol lift --workers 2 --out out/mug_eval.json",
+        EXAMPLE,
         description=(
-            "Evaluate every grasp of a grasp file (DESIGN.md §8) in a simulator. Protocols: 'lift' "
+            "Evaluate every grasp of a grasp file (docs/grasp_file.md) in a simulator. Protocols: 'lift' "
             "(squeeze, gravity, raise 10 cm, hold 60 steps; 10 randomly rotated trials per grasp; the "
             "paper's SR) and 'six_directions' (gravity along ±x, ±y, ±z, all six must hold). The object's "
             "mass, friction and the test limits come from a preset (default 'cmt': the paper's lift with a "
@@ -28,23 +36,37 @@ def register(sub) -> None:
             "is the available one of highest priority (see `cmt simulators`)."
         ),
     )
-    p.add_argument("--grasps", required=True, metavar="FILE", help="grasp file (JSON, DESIGN.md §8)")
+    p.add_argument("--grasps", required=True, metavar="FILE", help="grasp file (JSON, docs/grasp_file.md)")
     p.add_argument("--simulator", metavar="NAME", help="registered simulator (default: best available)")
     p.add_argument("--protocol", choices=["lift", "six_directions"], help="evaluation protocol (default: the preset's; lift for 'cmt')")
     p.add_argument("--preset", choices=list(PRESET_NAMES), help=f"named protocol and object physics (default {DEFAULT_PRESET}; docs/simulation.md)")
     p.add_argument("--protocol-config", metavar="FILE", help="TOML file: preset = ..., [object] mass/density/friction, [test] limits")
-    p.add_argument("--mass", type=float, metavar="KG", help="fixed object mass in kg (preset 'cmt': 0.1)")
-    p.add_argument("--density", type=float, metavar="KG_M3", help="object density in kg/m³; the mass then follows the volume")
-    p.add_argument("--friction", type=float, metavar="MU", help="hand-object friction coefficient (preset 'cmt': 0.6)")
-    p.add_argument("--trials", type=int, metavar="N", help="trials per grasp for 'lift' (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the trial rotations (default 0)")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes (spawn) over grasps")
-    p.add_argument("--chunk", type=int, default=4, metavar="N", help="grasps per task (default 4)")
+    p.add_argument("--mass", type=positive, metavar="KG", help="fixed object mass in kg (preset 'cmt': 0.1)")
+    p.add_argument("--density", type=positive, metavar="KG_M3", help="object density in kg/m³; the mass then follows the volume")
+    p.add_argument("--friction", type=non_negative, metavar="MU", help="hand-object friction coefficient (preset 'cmt': 0.6)")
+    p.add_argument("--trials", type=count(1), metavar="N", help="trials per grasp for 'lift' (default 10)")
+    p.add_argument("--seed", type=count(0), default=0, help="seed of the trial rotations (default 0)")
+    p.add_argument("--workers", type=count(1), default=1, metavar="N", help="worker processes (spawn) over grasps")
+    p.add_argument("--chunk", type=count(1), default=4, metavar="N", help="grasps per task (default 4)")
     p.add_argument("--out", metavar="FILE", help="write the results (JSON) here")
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of a table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([a.out], []))
+
+
+def check(args) -> None:
+    from ..errors import CmtError
+
+    c = Checker(args)
+    c.grasps_to_use(args.grasps)
+    c.simulator(args.simulator)
+    c.exists(args.protocol_config, "--protocol-config")
+    try:
+        resolve_preset(args)
+    except ValueError as exc:
+        raise CmtError(str(exc)) from exc
 
 
 def load_object_mesh(grasp_set):
@@ -54,11 +76,7 @@ def load_object_mesh(grasp_set):
     piece is convex, the pieces ride along in ``mesh.metadata["convex_pieces"]`` and the
     physics uses them as they are (no second decomposition).
     """
-    from ..errors import GraspFileError, MeshError
-
-    path = grasp_set.object_path()
-    if path is None:
-        raise GraspFileError(f"{grasp_set.path}: the grasp file names no object mesh ('object': {{'mesh': ...}})")
+    path = grasp_set.require_object_path()
     return load_mesh_with_pieces(path, float(grasp_set.object_scale), named_by=str(grasp_set.path))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
+from .checks import Checker, count, declare_checks
 
 
 def register(sub) -> None:
@@ -10,16 +11,23 @@ def register(sub) -> None:
         sub,
         "maps",
         "compute the three object-centric maps of every grasp in a grasp file",
-        "cmt maps --grasps mug_shadow.json --out mug_maps.npz",
+        "cmt maps --grasps cmt_core/assets/templates/mug_hold_handle_shadowhand.json --out out/mug_maps.npz",
     )
-    p.add_argument("--grasps", required=True, help="grasp file (DESIGN.md §8); its object mesh is used")
-    p.add_argument("--out", required=True, help="output .npz (points, normals, contact, part, direction)")
-    p.add_argument("--points", type=int, default=2048, help="object points N (default 2048)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the object point sampling")
+    p.add_argument("--grasps", required=True, help="grasp file (docs/grasp_file.md); its object mesh is used")
+    p.add_argument("--out", required=True, help="output .npz (points, normals, contact, part, direction; docs/maps_file.md)")
+    p.add_argument("--points", type=count(16), default=2048, help="object points N (default 2048)")
+    p.add_argument("--seed", type=count(0), default=0, help="seed of the object point sampling")
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", action="store_true", help="print what was written as JSON")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([a.out], []))
+
+
+def check(args) -> None:
+    c = Checker(args)
+    c.grasps_to_use(args.grasps)
+    c.device(args.device)
 
 
 def run(args) -> int:

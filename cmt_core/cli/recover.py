@@ -3,6 +3,14 @@
 from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
+from .checks import MAX_NUM, Checker, count, declare_checks, positive
+
+#: the example of --help (tests run it as written, after `cmt maps` made the maps)
+EXAMPLE = (
+    "cmt maps --grasps cmt_core/assets/templates/mug_hold_handle_shadowhand.json --out out/mug_maps.npz\n"
+    "  cmt recover --maps out/mug_maps.npz --object cmt_core/assets/templates/template_mug.ply --hand inspire "
+    "--num 2 --out out/mug_inspire.json"
+)
 
 
 def register(sub) -> None:
@@ -10,27 +18,39 @@ def register(sub) -> None:
         sub,
         "recover",
         "recover grasps of a hand from contact (+ part + direction) maps on an object",
-        "cmt recover --maps mug_maps.npz --object mug.obj --hand inspire --num 4 --out mug_inspire.json",
+        EXAMPLE,
     )
     p.add_argument("--maps", required=True, help="maps .npz (from `cmt maps`, the model, or your own predictor)")
     p.add_argument("--object", required=True, help="object mesh or point cloud the maps lie on")
     p.add_argument("--hand", required=True, help="registered hand to recover (see `cmt hands`)")
-    p.add_argument("--num", type=int, default=None, help="grasps to recover (default: one per map row)")
+    p.add_argument("--num", type=count(1, MAX_NUM), default=None, help="grasps to recover (default: one per map row)")
     p.add_argument("--out", required=True, help="output grasp file (.json)")
-    p.add_argument("--scale", type=float, default=1.0, help="scale applied to the object (0.001 for millimetres)")
-    p.add_argument("--steps", type=int, default=200, help="optimisation steps (default 200)")
-    p.add_argument("--restarts", type=int, default=8, help="restarts per grasp (default 8)")
+    p.add_argument("--scale", type=positive, default=1.0, help="scale applied to the object (0.001 for millimetres)")
+    p.add_argument("--steps", type=count(1), default=200, help="optimisation steps (default 200)")
+    p.add_argument("--restarts", type=count(1), default=8, help="restarts per grasp (default 8)")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([a.out], []))
 
 
+def check(args) -> None:
+    from ..maps.io import load_maps
+
+    c = Checker(args)
+    c.kind(args.maps, "--maps", "maps file", "maps file", "make one with `cmt maps --grasps FILE --out MAPS.npz`")
+    load_maps(args.maps)  # shapes and values checked here, before the hand loads
+    c.object_file(args.object)
+    c.hand(args.hand)
+    c.device(args.device)
+    c.num(args.num, "recover")
+
+
 def run(args) -> int:
-    import os
     from pathlib import Path
 
     import numpy as np
@@ -84,8 +104,8 @@ def run(args) -> int:
         m["contact_mass"] = float(mass[i])
         m["ok"] = grasp_ok(m["penetration_mm"], m.get("contact_parts"))
     out = Path(args.out)
-    mesh_ref = os.path.relpath(Path(args.object).resolve(), out.resolve().parent)
-    gs = GraspSet.from_poses(hand, result.poses, object_mesh=mesh_ref, object_scale=args.scale, metrics=rows_metrics)
+    gs = GraspSet.from_poses(hand, result.poses, object_scale=args.scale, metrics=rows_metrics)
+    gs.set_object(args.object, out)
     gs.extra["source_maps"] = str(args.maps)
     save_grasp_file(gs, out)
     ok = sum(bool(m["ok"]) for m in rows_metrics)

@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
+from .checks import count, declare_checks, positive
 
 SUFFIXES = {".json": "grasp file", ".npz": "maps file"}
+
+#: the example of --help (tests run it as written, from the repository root)
+EXAMPLE = (
+    "cmt show cmt_core/assets/templates/mug_hold_handle_shadowhand.json --grasps 1 --out out/pictures\n"
+    "  cmt show out/mug_maps.npz out/novel_mug.maps.npz --out out/pictures   # template → target maps"
+)
 
 
 def register(sub) -> None:
@@ -12,11 +19,10 @@ def register(sub) -> None:
         sub,
         "show",
         "draw a grasp file (the hand on its object) or maps files (contact, part, direction)",
-        "cmt show out/mug_shadowhand.json --grasps 2 --out pictures/\n"
-        "  cmt show out/mug_maps.npz out/bottle_maps.npz --out pictures/   # template → target",
+        EXAMPLE,
         description=(
             "Write pictures of FILE into --out and print their paths. A grasp file (.json, "
-            "DESIGN.md §8) gives one PNG per grasp (front, side and top views; hand points coloured "
+            "docs/grasp_file.md) gives one PNG per grasp (front, side and top views; hand points coloured "
             "by canonical part, the object by the grasp's contact map). A maps file (.npz, from "
             "`cmt maps` or a predictor) gives one PNG per map row (contact, part, direction); it "
             "needs its 'points' or --object. Two maps files give the side-by-side transfer figure "
@@ -27,30 +33,46 @@ def register(sub) -> None:
     p.add_argument("file", metavar="FILE", help="grasp file (.json) or maps file (.npz)")
     p.add_argument("file2", metavar="FILE2", nargs="?", help="second maps file (.npz): draw FILE → FILE2 side by side")
     p.add_argument("--out", metavar="DIR", default="pictures", help="output folder (default: ./pictures)")
-    p.add_argument("--grasps", type=int, default=None, metavar="K",
+    p.add_argument("--grasps", type=count(1), default=None, metavar="K",
                    help="grasps (or map rows) to draw, from the first (default 4; 1 for two maps files)")
     p.add_argument("--no-html", action="store_true", help="PNGs only, no HTML viewer")
     p.add_argument("--object", action="append", metavar="MESH",
                    help="object mesh or point cloud: where maps without 'points' lie (give it twice for "
                         "FILE and FILE2), or a replacement for a grasp file's mesh")
-    p.add_argument("--scale", type=float, default=1.0, help="scale applied to --object for maps (0.001 for millimetres)")
+    p.add_argument("--scale", type=positive, default=1.0, help="scale applied to --object for maps (0.001 for millimetres)")
     p.add_argument("--json", action="store_true", help="print the written paths as a JSON list")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([], [a.out]))
 
 
-def _kind(path) -> str:
-    from ..viz import PictureError
+def check(args) -> None:
+    from pathlib import Path
 
-    if not path.exists():
-        raise PictureError(f"{path} does not exist")
-    if not path.is_file():
-        raise PictureError(f"{path} is not a file")
-    suffix = path.suffix.lower()
-    if suffix not in SUFFIXES:
-        known = ", ".join(f"{s} ({k})" for s, k in SUFFIXES.items())
-        raise PictureError(f"{path}: unknown format {suffix or '(no suffix)'!r}; cmt show draws {known}")
-    return SUFFIXES[suffix]
+    from ..errors import CmtError
+
+    for f in [args.file] + ([args.file2] if args.file2 else []):
+        _kind(Path(f))
+    for o in args.object or ():
+        if not Path(o).exists():
+            raise CmtError(f"--object {o}: no such file")
+
+
+def _kind(path) -> str:
+    """'grasp file' or 'maps file', told by content; an error naming what else ``path`` is."""
+    from ..errors import CmtError
+    from ..file_kinds import WHERE, detect_kind
+
+    kind = detect_kind(path)
+    if kind == "missing":
+        raise CmtError(f"{path} does not exist")
+    if kind in ("grasp file", "maps file"):
+        return kind
+    if kind == "unknown" and path.is_file() and path.suffix.lower() in SUFFIXES:
+        return SUFFIXES[path.suffix.lower()]  # its reader says what is wrong with it
+    what = {"unknown": "not a file cmt reads", "folder": "a folder"}.get(kind, f"a {kind}")
+    where = f" ({WHERE[kind]})" if kind in WHERE else ""
+    raise CmtError(f"{path} is {what}{where}; cmt show draws grasp files (.json) and maps files (.npz)")
 
 
 def run(args) -> int:

@@ -8,11 +8,20 @@ A task needs part labels: a sidecar JSON next to the mesh (see
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
+from ..errors import CmtError
 from ._common import add_parser, declare_outputs, print_json
+from .checks import MAX_NUM, Checker, count, declare_checks, positive
+
+#: the example of --help (tests run it as written, from the repository root)
+EXAMPLE = (
+    "cmt synthesize --hand shadowhand --object cmt_core/assets/templates/template_mug.ply "
+    "--task 'hold the mug by its handle' --num 2 --out out/mug_grasps.json\n"
+    "  cmt synthesize --hand mano --object my_scan.stl --num 4 --out out/scan_grasps.json --simulator geometry"
+    "   # task-free, on your own mesh"
+)
 
 
 def register(sub) -> None:
@@ -20,8 +29,7 @@ def register(sub) -> None:
         sub,
         "synthesize",
         "analytical grasps (force closure + penetration + task parts) validated in a simulator",
-        "cmt synthesize --hand shadowhand --object mug.ply --task 'hold the mug by its handle' --num 8 --out mug_grasps.json\n"
-        "  cmt synthesize --hand mano --object ycb/025_mug/nontextured.stl --num 4 --out mug.json --simulator geometry",
+        EXAMPLE,
     )
     p.add_argument("--hand", required=True, help="registered hand (see `cmt hands`)")
     p.add_argument("--object", required=True, metavar="MESH", help="object mesh in metres (obj, stl, ply, ...)")
@@ -30,25 +38,48 @@ def register(sub) -> None:
     what.add_argument("--parts", nargs="+", metavar="PART", help="object parts the hand may touch (needs part labels)")
     p.add_argument("--category", help="object category (default: from the label sidecar, else the mesh's folder)")
     p.add_argument("--approach", help="side the hand comes from: +x, -x, +y, -y, +z, -z (default: the task's)")
-    p.add_argument("--num", type=int, default=8, help="grasps to keep (default 8)")
-    p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (JSON, DESIGN §8)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, help="optimisation steps per round (default 200)")
-    p.add_argument("--restarts", type=int, help="grasps optimised per round (default 32)")
-    p.add_argument("--rounds", type=int, help="rounds at most (default 3)")
-    p.add_argument("--points", type=int, default=2048, help="object surface points (default 2048)")
-    p.add_argument("--scale", type=float, default=1.0, help="multiply the mesh coordinates (0.001 for millimetres)")
+    p.add_argument("--num", type=count(1, MAX_NUM), default=8, help="grasps to keep (default 8)")
+    p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (JSON, docs/grasp_file.md)")
+    p.add_argument("--seed", type=count(0), default=0)
+    p.add_argument("--steps", type=count(1), help="optimisation steps per round (default 200)")
+    p.add_argument("--restarts", type=count(1), help="grasps optimised per round (default 32)")
+    p.add_argument("--rounds", type=count(1), help="rounds at most (default 3)")
+    p.add_argument("--points", type=count(16), default=2048, help="object surface points (default 2048)")
+    p.add_argument("--scale", type=positive, default=1.0, help="multiply the mesh coordinates (0.001 for millimetres)")
     p.add_argument("--simulator", help="simulator name, or 'none' to keep grasps on the geometric filters alone")
-    p.add_argument("--trials", type=int, help="simulator trials per grasp (lift protocol default: 10)")
+    p.add_argument("--trials", type=count(1), help="simulator trials per grasp (lift protocol default: 10)")
     p.add_argument("--protocol", default="lift", choices=["lift", "six_directions"])
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--threads", type=int, default=1,
+    p.add_argument("--threads", type=count(1), default=1,
                    help="torch CPU threads (default 1: the batches are small, and on a shared 2-core machine "
                         "2 threads ran a tiny build 6x slower than 1; shard across processes instead)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([a.out], []))
+
+
+def check(args) -> None:
+    c = Checker(args)
+    c.hand(args.hand)
+    c.object_file(args.object, need_mesh=True, why="grasp synthesis needs a mesh")
+    if (args.simulator or "").lower() != "none":
+        if not c.registry.simulator_names():
+            from ..synthesis.errors import SynthesisError
+
+            raise SynthesisError(
+                "no simulator is registered, so grasps cannot be validated; install one (pip install 'cmt[sim]', "
+                "see `cmt simulators`) or pass --simulator none to keep grasps on the geometric filters alone"
+            )
+        c.simulator(args.simulator)
+    if args.approach is not None:
+        from ..synthesis.region import APPROACH_SIDES
+
+        if args.approach not in APPROACH_SIDES:
+            raise CmtError(f"--approach must be one of {', '.join(sorted(APPROACH_SIDES))}, got {args.approach!r}")
+    c.device(args.device)
+    c.num(args.num, "synthesize")
 
 
 def run(args) -> int:
@@ -81,10 +112,10 @@ def run(args) -> int:
     if (args.simulator or "").lower() != "none":
         simulator = registry.load_simulator(args.simulator)
     out = Path(args.out)
-    mesh_ref = os.path.relpath(user.path.resolve(), out.resolve().parent)
     gs = synthesize_for_task(hand, user, choice.task, parts=None if choice.task else choice.parts,
                              approach=choice.approach, num=args.num, config=cfg, simulator=simulator, cloud=obj,
-                             seed=args.seed, object_mesh=mesh_ref)
+                             seed=args.seed)
+    gs.set_object(args.object, out)
     parts = gs.extra.get("task_parts")
     summary = dict(gs.extra["synthesis"])
     summary.update(hand=hand.name, object=str(user.path), task=None if choice.task is None else choice.task.key,

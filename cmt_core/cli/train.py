@@ -17,6 +17,7 @@ import os
 import sys
 
 from ._common import check_declared_outputs, declare_outputs
+from .checks import Checker, count, declare_checks, positive, run_checks
 
 EXAMPLE = (
     "cmt train --data data/pairs --out runs/cmt --max-steps 2000\n"
@@ -58,19 +59,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, nargs="+", metavar="DIR", help="directory of .npz map pairs (or .npz files)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (checkpoints, metrics)")
     p.add_argument("--config", metavar="FILE", help="JSON or TOML file with [model] and [train] tables")
-    p.add_argument("--max-steps", type=int, metavar="N", help="stop after N optimizer steps in total")
+    p.add_argument("--max-steps", type=count(1), metavar="N", help="stop after N optimizer steps in total")
     p.add_argument("--resume", action="store_true", help="continue from the newest checkpoint in --out")
     p.add_argument("--val-data", nargs="+", metavar="DIR", help="validation pairs (default: hold out target objects of --data)")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda; under torchrun each rank takes cuda:LOCAL_RANK")
-    p.add_argument("--batch-size", type=int, metavar="B", help="batch size per process")
-    p.add_argument("--lr", type=float, help="learning rate (paper: 2e-4)")
-    p.add_argument("--seed", type=int, help="seed of data order, noise and weights")
-    p.add_argument("--val-every", type=int, metavar="N", help="validate every N steps")
-    p.add_argument("--checkpoint-every", type=int, metavar="N", help="write a checkpoint every N steps")
-    p.add_argument("--num-workers", type=int, metavar="W", help="DataLoader worker processes")
+    p.add_argument("--batch-size", type=count(1), metavar="B", help="batch size per process")
+    p.add_argument("--lr", type=positive, help="learning rate (paper: 2e-4)")
+    p.add_argument("--seed", type=count(0), help="seed of data order, noise and weights")
+    p.add_argument("--val-every", type=count(1), metavar="N", help="validate every N steps")
+    p.add_argument("--checkpoint-every", type=count(1), metavar="N", help="write a checkpoint every N steps")
+    p.add_argument("--num-workers", type=count(0), metavar="W", help="DataLoader worker processes")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary at the end")
+    declare_checks(p, check)
     declare_outputs(p, lambda a: ([], [a.out]))
+
+
+def check(args) -> None:
+    c = Checker(args, "train")
+    for d in args.data:
+        c.exists(d, "--data")
+    for d in args.val_data or ():
+        c.exists(d, "--val-data")
+    c.exists(args.config, "--config")
 
 
 _OVERRIDES = {
@@ -154,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         check_declared_outputs(args)
+        run_checks(args)
         return run(args)
     except CmtError as exc:
         print(f"cmt train: error: {exc}", file=sys.stderr)

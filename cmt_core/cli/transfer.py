@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
-import sys
-
+from ..errors import CmtError
 from ._common import add_parser, declare_outputs, print_json, print_table
+from .checks import MAX_NUM, MIN_POINTS, Checker, count, declare_checks, positive, template_hint
+
+#: the example of --help (tests run it as written, from the repository root)
+EXAMPLE = (
+    "cmt transfer --template cmt_core/assets/templates/mug_hold_handle_shadowhand.json "
+    "--object cmt_core/assets/templates/template_mug.ply --task 'hold the mug by its handle' "
+    "--hand inspire --num 4 --out out/mug_inspire.json\n"
+    "  cmt transfer --template cmt_core/assets/templates/mug_hold_handle_mano.json --object scan.obj "
+    "--scale 0.001 --align none --task 'hold the mug by its handle' --simulate --out out/scan.json   "
+    "# your scan, in mm"
+)
 
 
 def register(sub) -> None:
@@ -12,10 +22,7 @@ def register(sub) -> None:
         sub,
         "transfer",
         "transfer template grasps (any hand) onto a new object for a task, as grasps of any hand",
-        "cmt transfer --template mug_shadowhand.json --object new_mug.obj --task 'hold the mug by its handle' "
-        "--hand inspire --num 16 --simulate --out out/new_mug_inspire.json --pictures\n"
-        "  cmt transfer --template mug_shadowhand.json --object scan.obj --scale 0.001 --align none "
-        "--task 'hold the mug by its handle' --out out/scan.json",
+        EXAMPLE,
         description=(
             "Maps of the template grasps on their object → the cascaded diffusion model samples the "
             "new object's contact, part and direction maps for the task → robust filter → grasp "
@@ -28,32 +35,58 @@ def register(sub) -> None:
     p.add_argument("--object", required=True, metavar="FILE", help="target object: mesh (.obj/.stl/.ply/.off/.glb/.gltf) or point cloud (.ply/.npy/.npz/.xyz), metres")
     p.add_argument("--task", required=True, help="task text, e.g. 'hold the mug by its handle'")
     p.add_argument("--hand", help="target hand (default: the template's; see `cmt hands`)")
-    p.add_argument("--num", type=int, default=8, metavar="N", help="grasps to produce (default 8)")
+    p.add_argument("--num", type=count(1, MAX_NUM), default=8, metavar="N", help="grasps to produce (default 8)")
     p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (.json); maps go to <stem>.maps.npz")
-    p.add_argument("--scale", type=float, default=1.0, help="scale of the target object (0.001 for millimetres)")
+    p.add_argument("--scale", type=positive, default=1.0, help="scale of the target object (0.001 for millimetres)")
     p.add_argument("--align", default="auto", metavar="auto|none|FILE",
                    help="frame of the target: 'auto' aligns it to the template (up axis, yaw; default), 'none' "
                         "trusts it is in the template's frame, FILE holds a 4x4 rigid transform target → template")
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: $CMT_CHECKPOINT or the shipped model)")
     p.add_argument("--sampler", choices=["ddim", "ddpm"], default="ddim", help="diffusion sampler (default ddim)")
-    p.add_argument("--sampler-steps", type=int, metavar="S", help="denoising steps (default: 50 for ddim, T for ddpm)")
-    p.add_argument("--points", type=int, metavar="N", help="object points (default: the model's)")
-    p.add_argument("--steps", type=int, default=200, help="recovery steps (default 200)")
-    p.add_argument("--restarts", type=int, default=2, help="recovery restarts per grasp (default 2)")
+    p.add_argument("--sampler-steps", type=count(1), metavar="S", help="denoising steps (default: 50 for ddim, T for ddpm)")
+    p.add_argument("--points", type=count(MIN_POINTS), metavar="N", help="object points (default: the model's)")
+    p.add_argument("--steps", type=count(1), default=200, help="recovery steps (default 200)")
+    p.add_argument("--restarts", type=count(1), default=2, help="recovery restarts per grasp (default 2)")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--simulate", action="store_true", help="evaluate the grasps in the default simulator")
     p.add_argument("--simulator", metavar="NAME", help="simulator for --simulate (default: best available)")
     p.add_argument("--protocol", default="lift", choices=["lift", "six_directions"])
-    p.add_argument("--trials", type=int, metavar="N", help="simulation trials per grasp (lift default 10)")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="simulation worker processes")
+    p.add_argument("--trials", type=count(1), metavar="N", help="simulation trials per grasp (lift default 10)")
+    p.add_argument("--workers", type=count(1), default=1, metavar="N", help="simulation worker processes")
     p.add_argument("--pictures", action="store_true", help="also write PNG pictures and an HTML viewer")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto (default cpu)")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    p.add_argument("--threads", type=count(1), default=None, help="torch CPU threads (default: torch's)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    declare_checks(p, check)
     declare_outputs(p, _outputs)
+
+
+def check(args) -> None:
+    c = Checker(args)
+    if not args.task.strip():
+        raise CmtError("--task is empty; describe the task, e.g. 'hold the mug by its handle'")
+    grasps = c.grasp_file(args.template, "--template", hint=template_hint())
+    c.hand(args.hand)
+    if args.template_object is not None:
+        c.object_file(args.template_object, "--template-object")
+    else:
+        grasps.require_object_path()  # names every path it tried
+    kind = c.object_file(args.object)
+    if args.simulate:
+        if kind == "point cloud":
+            raise CmtError(f"--simulate needs the target's mesh, and {args.object} is a point cloud; run without "
+                           "--simulate or pass a mesh")
+        c.simulator(args.simulator)
+    elif args.simulator is not None:
+        c.simulator(args.simulator)
+    if args.align not in ("auto", "none"):
+        c.exists(args.align, "--align")
+    c.checkpoint(args.checkpoint)
+    c.device(args.device)
+    c.num(args.num, "transfer")
 
 
 def _outputs(args):
@@ -66,8 +99,6 @@ def _outputs(args):
 
 
 def run(args) -> int:
-    import warnings
-
     import torch
 
     from ..transfer import TransferConfig, TransferPipeline
@@ -80,8 +111,6 @@ def run(args) -> int:
             use_filter=not args.no_filter, seed=args.seed,
         ).with_recovery(steps=args.steps, restarts=args.restarts, seed=args.seed)
     except ValueError as exc:
-        from ..errors import CmtError
-
         raise CmtError(str(exc)) from exc
     align = args.align
     if align not in ("auto", "none"):  # a transform file: read it before any work
@@ -89,16 +118,12 @@ def run(args) -> int:
 
         align = load_alignment_file(align)
     pipe = TransferPipeline(checkpoint=args.checkpoint, device=args.device, config=config)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        result = pipe.run(
-            args.template, args.object, args.task, hand=args.hand, template_object=args.template_object,
-            num=args.num, target_scale=args.scale, simulate=args.simulate, simulator=args.simulator,
-            protocol=args.protocol, trials=args.trials, workers=args.workers, progress=not args.no_progress,
-            align=align,
-        )
-    for w in caught:
-        print(f"cmt transfer: warning: {w.message}", file=sys.stderr)
+    result = pipe.run(
+        args.template, args.object, args.task, hand=args.hand, template_object=args.template_object,
+        num=args.num, target_scale=args.scale, simulate=args.simulate, simulator=args.simulator,
+        protocol=args.protocol, trials=args.trials, workers=args.workers, progress=not args.no_progress,
+        align=align,
+    )
     grasp_path, maps_path = result.save(args.out)
     pictures = []
     if args.pictures:

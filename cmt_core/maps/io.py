@@ -1,4 +1,4 @@
-"""Maps files (``.npz``): what ``cmt maps`` writes and ``cmt recover`` reads.
+"""Maps files (``.npz``): what ``cmt maps`` writes and ``cmt recover`` reads (docs/maps_file.md).
 
 Keys: ``points`` (N, 3), ``normals`` (N, 3), ``contact`` (B, N) and optionally ``part``
 (B, N) int64 and ``direction`` (B, N, 3); plus ``hand`` and ``object`` (strings) when known.
@@ -43,9 +43,15 @@ def save_maps(path: str | Path, maps, **extra) -> Path:
 
 def load_maps(path: str | Path) -> dict:
     """Read and check a maps ``.npz``; returns numpy arrays (and strings)."""
+    from ..file_kinds import detect_kind, wrong_kind_message
+
     path = Path(path)
     if not path.is_file():
         raise MapsFileError(f"maps file {path} does not exist; make one with `cmt maps --grasps FILE --out {path.name}`")
+    kind = detect_kind(path)
+    if kind not in ("maps file", "unknown"):
+        hint = "; compute its maps with `cmt maps --grasps FILE --out MAPS.npz`" if kind == "grasp file" else ""
+        raise MapsFileError(wrong_kind_message(path, kind, "maps file") + hint)
     try:
         with np.load(path, allow_pickle=False) as data:
             out = {k: data[k] for k in data.files}
@@ -82,9 +88,7 @@ def compute_grasp_file_maps(grasp_path: str | Path, *, n_points: int = 2048, see
     from . import maps_from_hand
 
     gs = load_grasp_file(grasp_path)
-    mesh_path = gs.object_path()
-    if mesh_path is None:
-        raise MapsFileError(f"{grasp_path}: the grasp file names no object mesh")
+    mesh_path = gs.require_object_path()
     hand = build_registry().load_hand(gs.hand, device=device)
     cloud = ObjectCloud.from_file(mesh_path, n_points, scale=gs.object_scale, seed=seed)
     poses = gs.poses(hand)

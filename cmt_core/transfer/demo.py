@@ -14,6 +14,7 @@ ShadowHand template: the maps are hand-agnostic, so this is a cross-embodiment t
 
 from __future__ import annotations
 
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,8 +35,9 @@ class DemoRun:
     files: dict
 
 
-def demo_objects(out: Path) -> tuple[Path, Path]:
-    """Write the template mug and the novel mug (labelled meshes) under ``out``."""
+def demo_objects(out: Path, written: list[Path] | None = None) -> tuple[Path, Path]:
+    """Write the template mug and the novel mug (labelled meshes) under ``out``; the files
+    this call creates are appended to ``written``."""
     from ..data.categories import generate
 
     out.mkdir(parents=True, exist_ok=True)
@@ -43,9 +45,34 @@ def demo_objects(out: Path) -> tuple[Path, Path]:
     for seed, name in ((TEMPLATE_SEED, "template_mug"), (TARGET_SEED, "novel_mug")):
         path = out / f"{name}.ply"
         if not path.is_file():
+            before = set(out.iterdir())
             generate(DEMO_CATEGORY, seed=seed).save(path)
+            if written is not None:
+                written.extend(sorted(set(out.iterdir()) - before))
         paths.append(path)
     return paths[0], paths[1]
+
+
+@contextmanager
+def _inputs_removed_on_failure(out: Path):
+    """Yield a list for the input files the demo writes; when the block fails (an error,
+    Ctrl-C, or a hard exit after one), they are removed again, and ``out`` too when this run
+    created it and nothing else is in it."""
+    from ..io import in_flight
+
+    created = not out.exists()
+    written: list[Path] = []
+    with ExitStack() as stack:
+        if created:
+            stack.enter_context(in_flight(out, folder=True))
+        try:
+            yield written, stack
+        except BaseException:
+            for f in written:
+                f.unlink(missing_ok=True)
+            if created and out.is_dir() and not any(out.iterdir()):
+                out.rmdir()
+            raise
 
 
 def run_demo(
@@ -81,16 +108,23 @@ def run_demo(
             f"no demo template grasp ships in {TEMPLATES_DIR} (an incomplete install?); regenerate them with "
             "`python -m cmt_core.transfer.assets --build`"
         )
-    template_mesh, target_mesh = demo_objects(out)
+    if simulate:
+        registry.choose_simulator(simulator)  # an unknown or unavailable simulator fails before any file
     from dataclasses import replace
+
+    from ..io import in_flight
 
     config = replace(config or TransferConfig(), num=num, seed=seed)
     pipe = TransferPipeline(checkpoint=checkpoint, registry=registry, device=device, config=config)
-    result = pipe.run(
-        grasps, target_mesh, DEMO_TASK, hand=hand, template_object=template_mesh, num=num,
-        simulate=simulate, simulator=simulator, progress=progress,
-    )
-    grasp_path, maps_path = result.save(out / f"novel_mug_{hand}.json")
+    with _inputs_removed_on_failure(out) as (written, stack):
+        template_mesh, target_mesh = demo_objects(out, written)
+        for f in written:
+            stack.enter_context(in_flight(f))
+        result = pipe.run(
+            grasps, target_mesh, DEMO_TASK, hand=hand, template_object=template_mesh, num=num,
+            simulate=simulate, simulator=simulator, progress=progress,
+        )
+        grasp_path, maps_path = result.save(out / f"novel_mug_{hand}.json")
     files = {"grasps": str(grasp_path), "maps": str(maps_path), "template": str(grasps),
              "template_object": str(template_mesh), "target_object": str(target_mesh), "pictures": []}
     if pictures:

@@ -5,7 +5,6 @@ metrics and timings; its summary, table row and files.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -112,24 +111,21 @@ class TransferResult:
         return p.with_name(p.stem + ".maps.npz")
 
     def save(self, path: str | Path) -> tuple[Path, Path]:
-        """Write the grasp file ``path`` (DESIGN.md §8) and the target maps next to it
+        """Write the grasp file ``path`` (docs/grasp_file.md) and the target maps next to it
         (``<stem>.maps.npz``: points, normals, contact, part, direction, template_*).
         Both atomically. Returns (grasp file, maps file)."""
         from ..maps.io import save_maps
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        mesh_ref = None
-        scale = 1.0
-        if self.target.source is not None:
-            mesh_ref = os.path.relpath(Path(self.target.source).resolve(), path.resolve().parent)
-            scale = self.target.scale
         maps_path = self.maps_path(path)
         save_maps(maps_path, self.target_maps, points=self.target.points.cpu().numpy(),
                   normals=self.target.normals.cpu().numpy(),
                   **{f"template_{k}": v for k, v in self.template_maps.items()},
                   template_indices=self.template_indices)
-        gs = self.grasp_set(mesh_ref, scale)
+        gs = self.grasp_set()
+        if self.target.source is not None:
+            gs.set_object(self.target.source, path, scale=self.target.scale)
         gs.extra["transfer"]["maps"] = maps_path.name
         save_grasp_file(gs, path)
         return path, maps_path

@@ -1,4 +1,4 @@
-"""Pictures of cmt's files: grasp files (DESIGN.md §8) and maps files (``.npz``).
+"""Pictures of cmt's files: grasp files (docs/grasp_file.md) and maps files (``.npz``).
 
 These are what ``cmt show`` and the ``--pictures`` options of other commands call. Each
 returns the paths it wrote: one PNG per grasp / map row, plus one interactive HTML viewer.
@@ -80,9 +80,7 @@ def render_grasp_file(
 
     grasp_file = Path(grasp_file)
     gs = load_grasp_file(grasp_file)
-    mesh = Path(object) if object is not None else gs.object_path()
-    if mesh is None:
-        raise GraspFileError(f"{grasp_file}: the grasp file names no object mesh; pass one (--object MESH)")
+    mesh = Path(object) if object is not None else gs.require_object_path()
     if not gs.grasps:
         raise GraspFileError(f"{grasp_file}: the grasp file holds no grasps")
     hand = (registry or build_registry()).load_hand(gs.hand)
