@@ -1,0 +1,133 @@
+"""The README's demo figures, produced rather than typed.
+
+Runs ``cmt demo`` (8 grasps, the default simulator, the shipped model) for each built-in
+hand, writes what it printed and measured to ``docs/readme_figures.json``, and rewrites the
+README's demo block (between ``<!-- readme_figures:demo -->`` and
+``<!-- /readme_figures:demo -->``) from it. ``tests/test_readme.py`` checks that the README
+quotes exactly what the JSON holds. Rerun after anything that moves the demo's results (the
+model, recovery, the simulator)::
+
+    python scripts/readme_figures.py            # all hands, ~3 min on 2 CPU cores; updates the README
+    python scripts/readme_figures.py --check    # only compare the README with docs/readme_figures.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import redirect_stdout
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ROOT / "docs" / "readme_figures.json"
+README = ROOT / "README.md"
+HANDS = ("shadowhand", "inspire", "mano")
+SHOWN = "inspire"  #: the hand whose demo output the README prints
+NAMES = {"shadowhand": "ShadowHand", "inspire": "Inspire", "mano": "MANO"}
+BEGIN, END = "<!-- readme_figures:demo -->", "<!-- /readme_figures:demo -->"
+
+
+def run_demo(hand: str, work: Path) -> dict:
+    """``cmt demo --hand HAND --json`` in a fresh folder: its summary and wall time."""
+    cmd = [sys.executable, "-m", "cmt_core.cli", "demo", "--hand", hand, "--out", str(work / hand), "--json",
+           "--no-progress", "--no-pictures"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        raise SystemExit(f"cmt demo --hand {hand} failed:\n{proc.stderr}")
+    summary = json.loads(proc.stdout)
+    summary["command_wall_s"] = round(time.perf_counter() - t0, 1)
+    return summary
+
+
+def console_lines(summary: dict) -> list[str]:
+    """What ``cmt demo --hand HAND --out cmt_demo`` prints above its file lines."""
+    from cmt_core.cli.transfer import print_summary
+    from cmt_core.transfer.demo import DEMO_TASK
+
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        print(f"cmt demo: {DEMO_TASK!r}, template {summary['template_hand']} grasp on the template mug "
+              f"→ {summary['grasps']} {summary['hand']} grasps on a novel mug")
+        print_summary({**summary, "files": {}})
+    return [ln for ln in buf.getvalue().splitlines() if not ln.startswith("wrote ")]
+
+
+def render(doc: dict) -> str:
+    """The README's demo block from the figures."""
+    shown = doc["console"]
+    hands = doc["hands"]
+    srs = ", ".join(f"{NAMES.get(h, h)} {hands[h]['SR']}" for h in hands)
+    walls = [hands[h]["wall_s"] for h in hands]
+    return "\n".join([
+        BEGIN,
+        "```console",
+        f"$ cmt demo --hand {shown['hand']} --out cmt_demo",
+        *shown["lines"],
+        "```",
+        "",
+        f"SR with the shipped model ({doc['grasps']} grasps, {doc['simulator']} lift): {srs}; "
+        f"{min(walls):.0f}–{max(walls):.0f} s a hand on {doc['machine']}, plus about a minute on a first run "
+        "to decompose the mug for physics (figures: `python scripts/readme_figures.py`).",
+        END,
+    ])
+
+
+def readme_block(text: str) -> str | None:
+    m = re.search(re.escape(BEGIN) + r".*?" + re.escape(END), text, flags=re.S)
+    return m.group(0) if m else None
+
+
+def measure() -> dict:
+    import os
+
+    sys.path.insert(0, str(ROOT))
+    hands = {}
+    shown = None
+    with tempfile.TemporaryDirectory(prefix="cmt-readme-") as work:
+        for hand in HANDS:
+            s = run_demo(hand, Path(work))
+            sim = s.get("simulation") or {}
+            hands[hand] = {"SR": f"{sim.get('success', 0.0):.2f}", "ok": s["ok"], "grasps": s["grasps"],
+                           "simulator": s.get("simulator"), "wall_s": s["wall_s"]}
+            if hand == SHOWN:
+                shown = {"hand": hand, "lines": console_lines(s)}
+            print(f"{hand}: SR {hands[hand]['SR']}, {s['wall_s']:.1f} s", file=sys.stderr)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+    sims = {h["simulator"] for h in hands.values()}
+    return {"command": "python scripts/readme_figures.py", "commit": commit or None, "grasps": 8,
+            "simulator": sims.pop() if len(sims) == 1 else "mixed", "machine": f"{os.cpu_count()} CPU cores",
+            "hands": hands, "console": shown}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--check", action="store_true", help="only check that the README quotes docs/readme_figures.json")
+    ap.add_argument("--render", action="store_true", help="rewrite the README's block from docs/readme_figures.json, no runs")
+    args = ap.parse_args(argv)
+    if not args.check:
+        if not args.render:
+            doc = measure()
+            FIGURES.write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
+        doc = json.loads(FIGURES.read_text())
+        text = README.read_text()
+        old = readme_block(text)
+        if old is None:
+            raise SystemExit(f"README.md has no {BEGIN} ... {END} block to fill")
+        README.write_text(text.replace(old, render(doc)))
+        print(f"wrote {FIGURES.relative_to(ROOT)} and the README's demo block")
+    doc = json.loads(FIGURES.read_text())
+    if readme_block(README.read_text()) != render(doc):
+        print("README.md does not quote docs/readme_figures.json; run python scripts/readme_figures.py", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
