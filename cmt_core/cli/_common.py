@@ -54,6 +54,9 @@ def print_table(rows: list[dict], columns: list[str]) -> None:
 #: third-party loggers whose warnings are about their own internals (mesh repair notes,
 #: unread URDF elements) rather than anything a cmt user can act on: only errors pass
 QUIET_LOGGERS = ("trimesh", "yourdfpy", "pytorch_kinematics")
+#: third-party warnings (message patterns) that say nothing a cmt user can act on: SAPIEN's
+#: missing system Vulkan (cmt's physics scenes have no render system)
+QUIET_WARNINGS = (r".*Failed to find system libvulkan.*",)
 
 
 class _WarningFormat:
@@ -92,6 +95,8 @@ def warning_format():
     quiet = {name: logging.getLogger(name).level for name in QUIET_LOGGERS}
     with warnings.catch_warnings():
         warnings.simplefilter("default")
+        for pattern in QUIET_WARNINGS:
+            warnings.filterwarnings("ignore", message=pattern)
         warnings.showwarning = fmt.show
         root.addHandler(handler)
         for name in quiet:
