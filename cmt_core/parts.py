@@ -1,4 +1,4 @@
-"""The 16 canonical hand parts, in MANO joint order (DESIGN.md §3).
+"""The 16 canonical hand parts, in MANO joint order.
 
 Every hand plugin labels each surface sample point with one of these ids. A hand may lack
 parts (the Inspire hand has two phalanges per finger); code that consumes part labels must

@@ -1,4 +1,4 @@
-"""Robust filter (DESIGN.md §5, paper Sec. 3.3 Eq. solve_joint): reliable points and part centres.
+"""Robust filter (paper Sec. 3.3, Eq. solve_joint): reliable points and part centres.
 
 For each part j, with the object points x_i labelled j and their unit directions d_i, the
 centre Ĵ_j is the point nearest (least squares) to all the lines x_i + t·d_i:

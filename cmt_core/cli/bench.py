@@ -15,7 +15,7 @@ EXAMPLE = (
     "OMP_NUM_THREADS=1 cmt bench --out bench/quick --profile quick          # ~15 min on 2 CPU cores\n"
     "  cmt bench --out bench/quick --profile quick --shard 0/2 & cmt bench --out bench/quick --profile quick --shard 1/2; wait\n"
     "  cmt bench --out bench/quick --profile quick --merge                  # report from all shards' records\n"
-    "  cmt bench --out bench/full --profile full --hands shadowhand inspire mano --ablations runs/ablations --shard 3/16"
+    "  cmt bench --out bench/full --profile full --hands shadowhand inspire mano --shard 3/16   # then --merge"
 )
 
 DESCRIPTION = """\

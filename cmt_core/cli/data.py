@@ -59,7 +59,8 @@ def check(args) -> None:
             raise DatasetError(f"unknown --profile {args.profile!r}; profiles: {', '.join(PROFILES)} (`cmt data profiles`)")
         c = Checker(args)
         c.hands(args.hands)
-        c.simulator(args.simulator, allow_none=True)
+        if args.simulator is not None:
+            c.simulator(args.simulator, allow_none=True)
         c.exists(args.meshes, "--meshes", "folder")
     elif args.action == "merge" and not (args.dir or args.out):
         raise DatasetError("cmt data merge: give the dataset folder (cmt data merge DIR)")

@@ -13,8 +13,8 @@ def register(sub) -> None:
         sub,
         "eval-model",
         "score a transfer-model checkpoint on held-out map pairs, next to no-learning baselines",
-        "cmt eval-model --data data/transfer/pairs --split seen\n"
-        "  cmt eval-model --checkpoint runs/cmt --data data/transfer/pairs --split unseen --json",
+        "cmt eval-model --data data/pairs --split seen\n"
+        "  cmt eval-model --checkpoint runs/cmt --data data/pairs --split unseen --json",
         description=(
             "Sample the target maps of held-out pairs (DDIM) and score them: contact RMS, contact IoU "
             "(points with contact >= 0.5), part accuracy and direction cosine on the true contact points. "

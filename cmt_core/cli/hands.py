@@ -13,9 +13,9 @@ def register(sub) -> None:
         sub,
         "hands",
         "list registered hands (name, backend, joints, parts, plugin); show one; make a plugin from a URDF",
-        "cmt hands --json\n  cmt hands show inspire --picture inspire.png\n"
-        "  cmt hands new --urdf myhand.urdf --name myhand --out cmt-myhand\n"
-        "  cmt hands fit-primitives --urdf myhand.urdf --out myhand_primitives.urdf",
+        "cmt hands --json\n  cmt hands show inspire --picture out/inspire.png\n"
+        "  cmt hands new --urdf examples/hand_plugin/cmt_gripper3/gripper3.urdf --name mygripper --out out/cmt-mygripper\n"
+        "  cmt hands fit-primitives --urdf plugins/hands/inspire/inspire_right.urdf --out out/inspire_primitives.urdf",
     )
     p.add_argument("action", nargs="?", choices=["list", "show", "new", "fit-primitives"], default="list")
     p.add_argument("name", nargs="?", help="hand to show (with 'show')")

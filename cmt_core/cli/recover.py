@@ -9,7 +9,7 @@ from .checks import MAX_NUM, Checker, count, declare_checks, positive
 EXAMPLE = (
     "cmt maps --grasps cmt_core/assets/templates/mug_hold_handle_shadowhand.json --out out/mug_maps.npz\n"
     "  cmt recover --maps out/mug_maps.npz --object cmt_core/assets/templates/template_mug.ply --hand inspire "
-    "--num 2 --out out/mug_inspire.json"
+    "--num 2 --out out/mug_recovered_inspire.json"
 )
 
 

@@ -10,7 +10,7 @@ SUFFIXES = {".json": "grasp file", ".npz": "maps file"}
 #: the example of --help (tests run it as written, from the repository root)
 EXAMPLE = (
     "cmt show cmt_core/assets/templates/mug_hold_handle_shadowhand.json --grasps 1 --out out/pictures\n"
-    "  cmt show out/mug_maps.npz out/novel_mug.maps.npz --out out/pictures   # template → target maps"
+    "  cmt show out/mug_maps.npz out/mug_inspire.maps.npz --out out/pictures   # template → target maps"
 )
 
 

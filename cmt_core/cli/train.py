@@ -22,7 +22,7 @@ from .checks import Checker, count, declare_checks, positive, run_checks
 EXAMPLE = (
     "cmt train --data data/pairs --out runs/cmt --max-steps 2000\n"
     "  cmt train --data data/pairs --out runs/cmt --resume            # continue after an interruption\n"
-    "  cmt train --data data/pairs --out runs/paper --config paper.toml --device cuda\n"
+    "  cmt train --data data/pairs --out runs/paper --config configs/paper.toml\n"
     "  torchrun --nproc_per_node 2 -m cmt_core.cli.train --data data/pairs --out runs/ddp"
 )
 

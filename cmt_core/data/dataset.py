@@ -7,7 +7,7 @@ For every (category, task, hand) **work item**:
 2. **clouds**: N surface points with outward normals and the semantic part of each point
    (``.npz``: ``points``, ``normals``, ``labels``, ``part_names``);
 3. **template grasps**: analytical synthesis (:mod:`cmt_core.synthesis`) on the template
-   with the task's parts, kept only when the simulator accepts them (grasp file, DESIGN §8);
+   with the task's parts, kept only when the simulator accepts them (grasp files, docs/grasp_file.md);
 4. **ground-truth target grasps**, one per template grasp and target: the template grasp
    *carried* to the target through the category's canonical frame (all instances share its
    axes, bounding-box centre at the origin), shifted by the offset between the two

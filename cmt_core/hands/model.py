@@ -1,4 +1,4 @@
-"""The hand interface every part of cmt talks to (DESIGN.md §7).
+"""The hand interface every part of cmt talks to (docs/adding_a_hand.md).
 
 Shape letters, used the same way everywhere in cmt:
 

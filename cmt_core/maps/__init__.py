@@ -1,4 +1,4 @@
-"""Object-centric maps of a grasp (DESIGN.md §4): contact, part and direction per object point.
+"""Object-centric maps of a grasp (docs/maps_file.md): contact, part and direction per object point.
 
 The same code serves every hand: it sees only the hand's surface points, their canonical
 part labels and the part centres.
@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 
-#: the three maps of DESIGN.md §4, in cascade order
+#: the three maps, in cascade order
 MAP_NAMES = ("contact", "part", "direction")
 
 

@@ -1,4 +1,4 @@
-"""Contact map (DESIGN.md §4): c_i ∈ [0, 1] from the aligned distance of o_i to the hand.
+"""Contact map (docs/maps_file.md): c_i ∈ [0, 1] from the aligned distance of o_i to the hand.
 
 Aligned distance (GenDexGrasp, Li et al. 2023), for object point o with outward normal n and
 hand surface sample h, θ the angle between n and (h − o):

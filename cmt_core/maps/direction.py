@@ -1,4 +1,4 @@
-"""Direction map (DESIGN.md §4): d_i ∈ S², from o_i to the centre of its part p_i.
+"""Direction map (docs/maps_file.md): d_i ∈ S², from o_i to the centre of its part p_i.
 
 In the object frame (not a part-local frame), so that the rays of one part meet at its
 centre: that is what the robust filter solves for (:mod:`cmt_core.robust_filter`).

@@ -1,4 +1,4 @@
-"""Part map (DESIGN.md §4): p_i ∈ {0..15}, the canonical part of the hand point nearest o_i.
+"""Part map (docs/maps_file.md): p_i ∈ {0..15}, the canonical part of the hand point nearest o_i.
 
 "Nearest" is by the same aligned distance as the contact map (one argmin serves both):
 a point on the far side of a thin object then takes the part of the finger that actually

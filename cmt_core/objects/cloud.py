@@ -1,6 +1,6 @@
 """Objects as cmt sees them: n surface points with outward normals, in metres.
 
-:class:`ObjectCloud` is the first arrow of the data flow (DESIGN.md §2): a mesh (obj, stl, ply,
+:class:`ObjectCloud` is where every object enters cmt: a mesh (obj, stl, ply,
 glb/gltf, off) or a point cloud (ply without faces; npy or npz arrays; xyz text, one
 ``x y z [nx ny nz]`` per line) becomes ``N`` evenly spread surface points with outward unit
 normals (estimated when the file has none), plus the signed distance the optimiser and

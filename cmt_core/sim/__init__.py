@@ -1,4 +1,4 @@
-"""Simulated grasp evaluation shared by every simulator backend (DESIGN.md §7).
+"""Simulated grasp evaluation shared by every simulator backend (docs/simulation.md).
 
 - :mod:`.base`: the :class:`Simulator` interface and the :class:`GraspSimulator` batch loop;
 - :mod:`.result`: :class:`GraspResult` (JSON-ready) and :func:`summarize`;

@@ -1,4 +1,4 @@
-"""The verdict every simulator returns for one grasp (DESIGN.md §7).
+"""The verdict every simulator returns for one grasp (docs/simulation.md).
 
 A :class:`GraspResult` is plain data: it serialises to JSON with :meth:`GraspResult.to_dict`
 and comes back with :meth:`GraspResult.from_dict`. A grasp that could not be evaluated (bad

@@ -1,4 +1,4 @@
-"""End-to-end transfer (DESIGN.md §2): template grasp of any hand → grasps of any hand.
+"""End-to-end transfer: template grasp of any hand → grasps of any hand.
 
 See :class:`TransferPipeline` and ``cmt transfer --help``.
 """
