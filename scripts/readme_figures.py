@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 import re
 import subprocess
 import sys
@@ -43,6 +44,7 @@ def run_demo(hand: str, work: Path) -> dict:
         raise SystemExit(f"cmt demo --hand {hand} failed:\n{proc.stderr}")
     summary = json.loads(proc.stdout)
     summary["command_wall_s"] = round(time.perf_counter() - t0, 1)
+    summary["load_average"] = round(os.getloadavg()[0], 1)  # other work on the machine slows the run
     return summary
 
 
@@ -65,6 +67,7 @@ def render(doc: dict) -> str:
     hands = doc["hands"]
     srs = ", ".join(f"{NAMES.get(h, h)} {hands[h]['SR']}" for h in hands)
     walls = [hands[h]["wall_s"] for h in hands]
+    load = max(hands[h].get("load_average", 0.0) for h in hands)
     return "\n".join([
         BEGIN,
         "```console",
@@ -73,8 +76,9 @@ def render(doc: dict) -> str:
         "```",
         "",
         f"SR with the shipped model ({doc['grasps']} grasps, {doc['simulator']} lift): {srs}; "
-        f"{min(walls):.0f}–{max(walls):.0f} s a hand on {doc['machine']}, plus about a minute on a first run "
-        "to decompose the mug for physics (figures: `python scripts/readme_figures.py`).",
+        f"{min(walls):.0f}–{max(walls):.0f} s a hand on {doc['machine']} (load average up to {load:.1f} while "
+        "measured), plus about a minute on a first run to decompose the mug for physics (figures: "
+        "`python scripts/readme_figures.py`).",
         END,
     ])
 
@@ -85,8 +89,6 @@ def readme_block(text: str) -> str | None:
 
 
 def measure() -> dict:
-    import os
-
     sys.path.insert(0, str(ROOT))
     hands = {}
     shown = None
@@ -95,7 +97,7 @@ def measure() -> dict:
             s = run_demo(hand, Path(work))
             sim = s.get("simulation") or {}
             hands[hand] = {"SR": f"{sim.get('success', 0.0):.2f}", "ok": s["ok"], "grasps": s["grasps"],
-                           "simulator": s.get("simulator"), "wall_s": s["wall_s"]}
+                           "simulator": s.get("simulator"), "wall_s": s["wall_s"], "load_average": s["load_average"]}
             if hand == SHOWN:
                 shown = {"hand": hand, "lines": console_lines(s)}
             print(f"{hand}: SR {hands[hand]['SR']}, {s['wall_s']:.1f} s", file=sys.stderr)
