@@ -28,8 +28,10 @@ SECONDS_PER_GRASP = {"demo": 2.5, "transfer": 2.5, "recover": 1.0, "synthesize":
 #: fewest object points a transfer samples (``cmt_core.transfer.config.MIN_TARGET_POINTS``;
 #: repeated here so that building the parser imports no model code)
 MIN_POINTS = 256
-#: --num above this is refused: the grasps of one run are optimised in one batch
-MAX_NUM = 4096
+#: --num above this is refused: the grasps of one run are optimised in one batch, which
+#: holds several MB per grasp (more grasps: several runs with different --seed)
+MAX_NUM = 1024
+MAX_NUM_WHY = "the grasps of one run are optimised in one batch; for more, run again with another --seed"
 
 
 class ArgumentCheckError(CmtError):
@@ -38,8 +40,9 @@ class ArgumentCheckError(CmtError):
 
 
 # ---------------------------------------------------------------------- argparse types
-def count(minimum: int = 1, maximum: int | None = None):
-    """``type=`` for an integer option of at least ``minimum`` (and at most ``maximum``)."""
+def count(minimum: int = 1, maximum: int | None = None, why: str = ""):
+    """``type=`` for an integer option of at least ``minimum`` (and at most ``maximum``,
+    ``why`` saying why)."""
 
     def parse(text: str) -> int:
         try:
@@ -49,7 +52,7 @@ def count(minimum: int = 1, maximum: int | None = None):
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
         if maximum is not None and value > maximum:
-            raise argparse.ArgumentTypeError(f"must be at most {maximum}, got {value}")
+            raise argparse.ArgumentTypeError(f"must be at most {maximum}, got {value}" + (f" ({why})" if why else ""))
         return value
 
     parse.__name__ = "count"  # argparse names the type in its messages

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ._common import add_parser, declare_outputs, print_json
-from .checks import MAX_NUM, Checker, count, declare_checks
+from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks
 
 
 def register(sub) -> None:
@@ -23,7 +23,7 @@ def register(sub) -> None:
     )
     p.add_argument("--hand", default="shadowhand", help="hand to produce grasps for (default shadowhand; see `cmt hands`)")
     p.add_argument("--out", default="cmt_demo", metavar="DIR", help="output folder (default ./cmt_demo)")
-    p.add_argument("--num", type=count(1, MAX_NUM), default=8, metavar="N", help="grasps (default 8)")
+    p.add_argument("--num", type=count(1, MAX_NUM, MAX_NUM_WHY), default=8, metavar="N", help="grasps (default 8)")
     p.add_argument("--no-simulate", action="store_true", help="skip the simulation")
     p.add_argument("--simulator", metavar="NAME", help="simulator (default: best available)")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures")

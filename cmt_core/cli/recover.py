@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
-from .checks import MAX_NUM, Checker, count, declare_checks, positive
+from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks, positive
 
 #: the example of --help (tests run it as written, after `cmt maps` made the maps)
 EXAMPLE = (
@@ -23,7 +23,7 @@ def register(sub) -> None:
     p.add_argument("--maps", required=True, help="maps .npz (from `cmt maps`, the model, or your own predictor)")
     p.add_argument("--object", required=True, help="object mesh or point cloud the maps lie on")
     p.add_argument("--hand", required=True, help="registered hand to recover (see `cmt hands`)")
-    p.add_argument("--num", type=count(1, MAX_NUM), default=None, help="grasps to recover (default: one per map row)")
+    p.add_argument("--num", type=count(1, MAX_NUM, MAX_NUM_WHY), default=None, help="grasps to recover (default: one per map row)")
     p.add_argument("--out", required=True, help="output grasp file (.json)")
     p.add_argument("--scale", type=positive, default=1.0, help="scale applied to the object (0.001 for millimetres)")
     p.add_argument("--steps", type=count(1), default=200, help="optimisation steps (default 200)")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..errors import CmtError
 from ._common import add_parser, declare_outputs, print_json
-from .checks import MAX_NUM, Checker, count, declare_checks, positive
+from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks, positive
 
 #: the example of --help (tests run it as written, from the repository root)
 EXAMPLE = (
@@ -38,7 +38,7 @@ def register(sub) -> None:
     what.add_argument("--parts", nargs="+", metavar="PART", help="object parts the hand may touch (needs part labels)")
     p.add_argument("--category", help="object category (default: from the label sidecar, else the mesh's folder)")
     p.add_argument("--approach", help="side the hand comes from: +x, -x, +y, -y, +z, -z (default: the task's)")
-    p.add_argument("--num", type=count(1, MAX_NUM), default=8, help="grasps to keep (default 8)")
+    p.add_argument("--num", type=count(1, MAX_NUM, MAX_NUM_WHY), default=8, help="grasps to keep (default 8)")
     p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (JSON, docs/grasp_file.md)")
     p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--steps", type=count(1), help="optimisation steps per round (default 200)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..errors import CmtError
 from ._common import add_parser, declare_outputs, print_json, print_table
-from .checks import MAX_NUM, MIN_POINTS, Checker, count, declare_checks, positive, template_hint
+from .checks import MAX_NUM, MAX_NUM_WHY, MIN_POINTS, Checker, count, declare_checks, positive, template_hint
 
 #: the example of --help (tests run it as written, from the repository root)
 EXAMPLE = (
@@ -35,7 +35,7 @@ def register(sub) -> None:
     p.add_argument("--object", required=True, metavar="FILE", help="target object: mesh (.obj/.stl/.ply/.off/.glb/.gltf) or point cloud (.ply/.npy/.npz/.xyz), metres")
     p.add_argument("--task", required=True, help="task text, e.g. 'hold the mug by its handle'")
     p.add_argument("--hand", help="target hand (default: the template's; see `cmt hands`)")
-    p.add_argument("--num", type=count(1, MAX_NUM), default=8, metavar="N", help="grasps to produce (default 8)")
+    p.add_argument("--num", type=count(1, MAX_NUM, MAX_NUM_WHY), default=8, metavar="N", help="grasps to produce (default 8)")
     p.add_argument("--out", required=True, metavar="FILE", help="grasp file to write (.json); maps go to <stem>.maps.npz")
     p.add_argument("--scale", type=positive, default=1.0, help="scale of the target object (0.001 for millimetres)")
     p.add_argument("--align", default="auto", metavar="auto|none|FILE",
