@@ -1,9 +1,10 @@
 """Argument checks every command runs before it writes a file or loads a model.
 
 Two layers. Numbers are checked by argparse itself (:func:`count`, :func:`positive`,
-:func:`non_negative` as ``type=``): a bad one ends with argparse's one-line usage error,
+:func:`non_negative` as ``type=``): a bad one ends with argparse's usage and one error line,
 exit 2. Names and files are checked by the command's ``check(args)`` (set with
-:func:`declare_checks`), which :func:`cmt_core.cli.main` calls right after parsing: hands
+:func:`declare_checks`), which :func:`cmt_core.cli.main` calls right after parsing and the
+probe of the declared outputs: hands
 and simulators against the registry (building it imports the plugins, not the hands),
 files by content (:mod:`cmt_core.file_kinds`), devices against torch. A failure raises
 :class:`~cmt_core.errors.CmtError`: one line, exit 1.
@@ -98,8 +99,8 @@ def shard(text: str) -> str:
 
 # ---------------------------------------------------------------------- wiring
 def declare_checks(parser: argparse.ArgumentParser, check) -> None:
-    """``check(args)`` runs after parsing, before the declared outputs are probed and before
-    the command does anything."""
+    """``check(args)`` runs after parsing and the probe of the declared outputs, before the
+    command does anything."""
     parser.set_defaults(check=check)
 
 
@@ -188,7 +189,7 @@ class Checker:
         return gs
 
     def object_file(self, path, flag: str = "--object", need_mesh: bool = False, why: str = "") -> str | None:
-        kind = self.kind(path, flag, ("mesh", "point cloud") if not need_mesh else ("mesh", "folder"),
+        kind = self.kind(path, flag, ("mesh", "point cloud", "folder") if need_mesh else ("mesh", "point cloud"),
                          "mesh" if need_mesh else "mesh or point cloud")
         if need_mesh and kind == "point cloud":
             raise ArgumentCheckError(f"{flag} {path} is a point cloud; {why or 'this needs a mesh'}")
