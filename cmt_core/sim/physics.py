@@ -20,7 +20,9 @@ SAPIEN on the CPU allows (docs/simulation.md has the table and what each one can
     DexGraspNet's IsaacGym check (``utils/isaac_validator.py``): hand fixed, gravity along
     six directions, 100 steps of 1/60 s, μ 3 on hand and object, density 500 kg/m³; a
     trial holds when the hand still touches the object at the end (here also: the object
-    moved less than 10 cm). Its squeeze: points within 1 mm moved 1 mm.
+    moved less than 10 cm). Its squeeze is DexGraspNet's ``validate_grasps.py`` rule: per
+    hand part the point nearest the object if within 1 mm, a target 1 mm further in, and
+    the joints moved by 500 × the gradient (:func:`~cmt_core.sim.squeeze.squeeze_joints_dexgraspnet`).
 ``dexgraspbench``
     DexGraspBench's MuJoCo check: 0.1 kg, μ 0.6, a force of 10 m/s² × mass along six
     directions in turn, a trial fails when the object moves more than 5 cm or turns more
@@ -110,8 +112,10 @@ PRESETS: dict[str, Preset] = {
         Preset(
             "dexgraspnet", "six_directions",
             object=ObjectPhysics(mass=None, density=500.0, friction=3.0),
-            limits=dict(hold_steps=100, max_displacement=0.10, contact_at_end=True, squeeze_select=0.001, squeeze_push=0.001),
-            source="DexGraspNet isaac_validator.py: 6 directions, 100 steps, μ 3, 500 kg/m³, contact kept; squeeze 1 mm",
+            limits=dict(hold_steps=100, max_displacement=0.10, contact_at_end=True, squeeze_select=0.001, squeeze_push=0.001,
+                        squeeze_rule="dexgraspnet"),
+            source="DexGraspNet isaac_validator.py: 6 directions, 100 steps, μ 3, 500 kg/m³, contact kept; "
+                   "validate_grasps.py's squeeze (a point per part within 1 mm, 1 mm targets, gradient × 500)",
         ),
         Preset(
             "dexgraspbench", "six_directions",

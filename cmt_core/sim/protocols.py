@@ -35,6 +35,7 @@ ProtocolName = Literal["lift", "six_directions"]
 PROTOCOL_NAMES: tuple[str, ...] = ("lift", "six_directions")
 
 GRAVITY = 9.8  #: m/s², the paper's value
+SQUEEZE_RULES: tuple[str, ...] = ("cmt", "dexgraspnet")  #: values of ``squeeze_rule``
 STEP_DT = 1.0 / 60.0  #: s, one protocol step (IsaacGym's default control rate)
 
 
@@ -50,6 +51,10 @@ class _TestLimits:
     contact_at_end: bool = False  #: a trial also needs a hand link touching the object at its end
     squeeze_select: float = 0.005  #: m, hand points this close to the object are squeezed
     squeeze_push: float = 0.002  #: m, how far the squeeze moves them towards the object
+    #: how the squeeze step is taken: "cmt" (scaled so the points move ``squeeze_push``,
+    #: :func:`~cmt_core.sim.squeeze.squeeze_joints`) or "dexgraspnet" (one point per part, the
+    #: unscaled gradient step of DexGraspNet, :func:`~cmt_core.sim.squeeze.squeeze_joints_dexgraspnet`)
+    squeeze_rule: str = "cmt"
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -129,6 +134,8 @@ def _check_limits(p: Protocol) -> None:
         v = getattr(p, field_name)
         if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
             raise ValueError(f"protocol setting {field_name} must be a finite number >= 0, got {v!r}")
+    if p.squeeze_rule not in SQUEEZE_RULES:
+        raise ValueError(f"protocol setting squeeze_rule must be one of {', '.join(SQUEEZE_RULES)}, got {p.squeeze_rule!r}")
     if p.max_rotation is not None and not (np.isfinite(p.max_rotation) and p.max_rotation > 0):
         raise ValueError(f"protocol setting max_rotation must be > 0 rad (or unset), got {p.max_rotation!r}")
     for field_name in ("hold_steps", "squeeze_steps", "lift_steps"):

@@ -137,3 +137,62 @@ def squeeze_joints(hand, poses: Tensor, geometry, select: float = SELECT_DISTANC
         out = hand.clamp_joints(joints + delta)
         motion = (rate * step).where(ok, torch.zeros_like(rate))
     return SqueezeResult(out, selected.tolist(), motion.tolist())
+
+
+#: DexGraspNet's gain on the squeeze gradient (``validate_grasps.py``'s ``grad_move``)
+DEXGRASPNET_GAIN = 500.0
+
+
+def squeeze_joints_dexgraspnet(hand, poses: Tensor, geometry, select: float = 0.001, push: float = 0.001,
+                               gain: float = DEXGRASPNET_GAIN) -> SqueezeResult:
+    """Squeezed joint targets by DexGraspNet's own rule (its ``validate_grasps.py``).
+
+    Per canonical hand part (DexGraspNet takes one point per link; a ShadowHand part is
+    its knuckle and phalanx), the surface point deepest towards the object is selected
+    when its signed distance is below ``select``; its target is ``push`` further along the
+    inward direction (as in :func:`squeeze_joints`). Then one *unnormalised* gradient step
+    of E(q) = Σ ‖p_i(q) − target_i‖² on the joints: q' = q − ``gain`` · ∇E, clamped to the
+    joint limits; joints that move the palm (wrists, which DexGraspNet's hand model does
+    not have) stay. Unlike :func:`squeeze_joints`, the step is not scaled to a chosen
+    motion: the points' targets move by ``gain · 2 · J Jᵀ (push · u)``, which for the
+    ShadowHand's long fingers is centimetres, clamped by the joint limits (the object
+    stops the fingers; the drives then press on it).
+    """
+    poses = poses.detach()
+    B = poses.shape[0]
+    root, joints = poses[:, :ROOT_DIMS], poses[:, ROOT_DIMS:]
+    with torch.no_grad():
+        state = hand.forward(poses)
+    pts = state.surface_points.double().cpu().numpy()
+    parts = hand.surface_parts.cpu().numpy()
+    targets = np.zeros_like(pts)
+    mask = np.zeros(pts.shape[:2], dtype=bool)
+    for b in range(B):
+        q = geometry.query(pts[b], max_distance=max(select, 0.0) + 0.01)
+        d = np.where(np.isfinite(q.distance), q.distance, np.inf)
+        to_closest = q.closest - pts[b]
+        dist = np.linalg.norm(to_closest, axis=1, keepdims=True)
+        u = np.where((q.distance > 1e-4)[:, None], to_closest / np.maximum(dist, 1e-12), -q.normal)
+        u = np.nan_to_num(u)
+        for part in np.unique(parts[parts >= 0]):
+            idx = np.nonzero(parts == part)[0]
+            k = idx[np.argmin(d[idx])]
+            if d[k] < select:
+                mask[b, k] = True
+                targets[b, k] = pts[b, k] + push * u[k]
+    selected = mask.sum(axis=1)
+    if not selected.any():
+        return SqueezeResult(joints.clone(), selected.tolist(), [0.0] * B)
+    m = torch.as_tensor(mask, device=poses.device)
+    tgt = torch.as_tensor(targets, dtype=poses.dtype, device=poses.device)
+    q = joints.clone().requires_grad_(True)
+    with torch.enable_grad():
+        st = hand.forward(torch.cat([root, q], dim=1))
+        energy = (((st.surface_points - tgt) ** 2).sum(-1) * m.to(poses.dtype)).sum()
+        (grad,) = torch.autograd.grad(energy, q)
+    grad = grad * finger_joint_mask(hand, poses).to(grad.dtype)
+    with torch.no_grad():
+        out = hand.clamp_joints(joints - gain * grad)
+        moved = hand.forward(torch.cat([root, out], dim=1)).surface_points
+        motion = ((moved - state.surface_points).norm(dim=-1) * m).sum(1) / m.sum(1).clamp_min(1)
+    return SqueezeResult(out, selected.tolist(), motion.tolist())

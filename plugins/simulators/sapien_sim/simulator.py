@@ -85,7 +85,7 @@ from cmt_core.sim.base import DEFAULT_MAX_PENETRATION, GraspSimulator
 from cmt_core.sim.protocols import GRAVITY, STEP_DT, trial_rotations
 from cmt_core.sim.result import GraspResult
 from cmt_core.sim.physics import DEFAULT_DENSITY, DEFAULT_FRICTION, DEFAULT_MASS
-from cmt_core.sim.squeeze import squeeze_joints
+from cmt_core.sim.squeeze import squeeze_joints, squeeze_joints_dexgraspnet
 
 from .decomposition import DecompositionSettings, depth_inside, hull_planes, object_pieces
 from .mounting import PRISMATIC, REVOLUTE, VIRTUAL_JOINTS, mounted_urdf
@@ -192,7 +192,8 @@ class SapienSimulator(GraspSimulator):
             state = hand.forward(pose)
         measures = geometry.measure(hand, state, 0)
         physics_pen = float(depth_inside(state.surface_points[0].double().cpu().numpy(), obj.planes).max())
-        sq = squeeze_joints(hand, pose, geometry, select=protocol.squeeze_select, push=protocol.squeeze_push)
+        squeeze = squeeze_joints_dexgraspnet if getattr(protocol, "squeeze_rule", "cmt") == "dexgraspnet" else squeeze_joints
+        sq = squeeze(hand, pose, geometry, select=protocol.squeeze_select, push=protocol.squeeze_push)
         start = urdf_joint_targets(hand, pose[0, 9:])
         target = urdf_joint_targets(hand, sq.joints[0])
         T_hand = hand.root_transform(pose)[0].detach().double().cpu().numpy()
