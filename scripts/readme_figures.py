@@ -123,7 +123,7 @@ def main(argv=None) -> int:
         if old is None:
             raise SystemExit(f"README.md has no {BEGIN} ... {END} block to fill")
         README.write_text(text.replace(old, render(doc)))
-        print(f"wrote {FIGURES.relative_to(ROOT)} and the README's demo block")
+        print(("rewrote" if args.render else f"wrote {FIGURES.relative_to(ROOT)} and") + " the README's demo block")
     doc = json.loads(FIGURES.read_text())
     if readme_block(README.read_text()) != render(doc):
         print("README.md does not quote docs/readme_figures.json; run python scripts/readme_figures.py", file=sys.stderr)

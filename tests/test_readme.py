@@ -8,6 +8,8 @@ every import in its Python blocks must resolve.
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import json
 import re
 import shlex
 from pathlib import Path
@@ -79,3 +81,37 @@ def test_python_imports_resolve(block):
 def test_readme_stays_a_short_guide():
     lines = README.count("\n")
     assert lines <= 300, f"README has {lines} lines; detailed figures belong in docs/"
+
+
+def test_readme_commands_read_files_that_ship_or_a_readme_command_writes():
+    """A reader following the README from a fresh clone has every file a command reads."""
+    from cli_examples import unmet_reads
+
+    missing = unmet_reads(CMT)
+    assert not missing, "README commands read files that neither ship nor are written before:\n" + "\n".join(missing)
+
+
+def test_python_example_paths_ship():
+    for block in blocks("python"):
+        for path in re.findall(r'"([\w./-]+\.(?:json|ply|obj|npz))"', block):
+            if path.startswith("out/"):
+                continue  # what the example writes
+            assert (ROOT / path).is_file(), f"the README's Python example reads {path}, which does not ship"
+
+
+def test_readme_quotes_what_the_figures_script_wrote():
+    """The demo figures are produced by scripts/readme_figures.py, never typed."""
+    spec = importlib.util.spec_from_file_location("readme_figures", ROOT / "scripts" / "readme_figures.py")
+    figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(figures)
+    doc = json.loads(figures.FIGURES.read_text())
+    assert set(doc["hands"]) == set(figures.HANDS)
+    assert figures.readme_block(README) == figures.render(doc), (
+        "the README's demo block differs from docs/readme_figures.json; run python scripts/readme_figures.py")
+
+
+def test_no_design_notes_or_outside_paths_cited():
+    """The project documents its own formats under docs/; nothing points outside the repository."""
+    for text, where in [(README, "README.md")] + [(p.read_text(), str(p.relative_to(ROOT)))
+                                                    for p in sorted((ROOT / "docs").glob("*.md"))]:
+        assert "DESIGN.md" not in text and "../shared" not in text, f"{where} cites a file outside the project"
