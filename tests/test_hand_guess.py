@@ -134,6 +134,102 @@ def test_mesh_palm_five_finger_hand(tmp_path):
                     "little_tip": "pinky_L2", "thumb_tip": "thumb_L2"}
 
 
+def test_fingers_hanging_from_a_palm_flap(tmp_path):
+    """SVH-like: the flap that swings with the thumb carries the ring and little fingers; it is
+    palm down to where they fork, and both are fingers (not one finger, the other dropped)."""
+    guess = guess_hand(hand_urdfs.wristed_five_finger_hand(tmp_path, fingers_on_flap=True), "flapped5")
+    parts = guess.link_parts
+    assert len(guess.fingers) == 5 and parts["palm_e2"] == "palm"
+    for f in ("index", "middle", "ring", "little"):
+        assert [parts[f"{f}_{s}"] for s in ("virtual", "proximal", "middle", "distal")] == [
+            f"{f}_proximal", f"{f}_proximal", f"{f}_middle", f"{f}_distal"]
+    assert {k.name: k.link for k in guess.keypoints if k.fingertip}["little_tip"] == "little_distal"
+    assert any("carry several fingers" in r and "palm_e2" in r for r in guess.reasons)
+    assert _angle(guess.palm.normal, (0, 1, 0)) < 10 and _angle(guess.palm.finger, (0, 0, 1)) < 10
+
+
+def test_flat_opposed_three_finger_hand(tmp_path):
+    """BH8-282-like: fingers flat at 0 with parallel flexion axes; the thumb is the finger that
+    points against the other two, the palm faces where they curl (+z), the finger axis runs
+    from the swivels' knuckles outwards (+y), and a symmetric hand has no handedness."""
+    guess = guess_hand(hand_urdfs.opposed_three_finger_hand(tmp_path, flat=True), "flat3")
+    parts = guess.link_parts
+    assert parts["finger_3_med_link"] == "thumb_proximal" and parts["finger_3_dist_link"] == "thumb_distal"
+    assert {parts["finger_1_med_link"], parts["finger_2_med_link"]} == {"index_proximal", "middle_proximal"}
+    assert any("points against the other fingers" in r for r in guess.reasons)
+    assert _angle(guess.palm.normal, (0, 0, 1)) < 5, guess.palm
+    assert _angle(guess.palm.finger, (0, 1, 0)) < 5, guess.palm
+    assert any(r.startswith("handedness: none") for r in guess.reasons)
+
+
+def test_mimic_offset_keeps_the_coupled_joint_within_its_limits(tmp_path):
+    """q2 = 1.05 q1 + 0.7 with q2 <= 2.6: q1 stops at (2.6 - 0.7) / 1.05, short of its own 2.0."""
+    from cmt_core.hands.urdf_hand import URDFHand
+
+    guess = guess_hand(hand_urdfs.mesh_palm_five_finger_hand(tmp_path), "meshpalm5")
+    hand = URDFHand(guess.description(tmp_path / "meshpalm5.toml"), dtype=torch.float64, surface_points=64)
+    i = hand.joint_names.index("index_q1")
+    assert float(hand.joint_limits[1, i]) == pytest.approx((2.6 - 0.7) / 1.05)
+    full = hand.full_joint_dict(hand.joint_limits[1])
+    assert full["index_q2"] == pytest.approx(2.6) and full["thumb_q2"] == pytest.approx(1.5)
+    assert hand.full_joint_dict(hand.joint_limits[0])["index_q2"] == pytest.approx(0.7)
+
+
+# ---------------------------------------------------------------------- real third-party URDFs
+#: hand -> (URDF under reference/hands, finger count, thumb's first link)
+REAL_HANDS = {
+    "ability": ("ability_hand/ability_hand_right.urdf", 5, "thumb_L1"),
+    "svh": ("schunk_hand/schunk_svh_hand_right.urdf", 5, "right_hand_z"),
+    "barrett": ("barrett_hand/bhand_model.urdf", 3, "finger_3_med_link"),
+}
+
+
+@pytest.fixture(scope="module", params=list(REAL_HANDS))
+def real_guess(request, reference_dir):
+    from cmt_core.hands import fit
+
+    urdf = reference_dir / "hands" / REAL_HANDS[request.param][0]
+    if not urdf.is_file():
+        pytest.skip(f"{urdf} is not present")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(fit, "FIT_TOLERANCE", 1.0)  # one primitive a link: the tree guess needs no close fit
+        return request.param, guess_hand(urdf, request.param)
+
+
+def test_real_hands_fingers_and_thumb(real_guess):
+    name, guess = real_guess
+    _, count, thumb = REAL_HANDS[name]
+    assert len(guess.fingers) == count
+    assert next(f for f in guess.fingers if f.name == "thumb").chain[0] == thumb
+    tips = [k for k in guess.keypoints if k.fingertip]
+    assert len(tips) == count and all(guess.link_parts[k.link].endswith("_distal") for k in tips)
+    assert abs(float(np.dot(guess.palm.normal, guess.palm.finger))) < 1e-6
+
+
+def test_real_hands_links(real_guess):
+    name, guess = real_guess
+    parts = guess.link_parts
+    if name == "ability":
+        assert guess.palm_link == "thumb_base" and "base" not in parts
+        assert [parts[f"{f}_L2"] for f in ("index", "middle", "ring", "pinky")] == [
+            "index_distal", "middle_distal", "ring_distal", "little_distal"]
+        assert set(guess.open_pose) == {"thumb_q1", "thumb_q2", "index_q1", "middle_q1", "ring_q1", "pinky_q1"}
+        assert any("as on a right hand" in r and "but" not in r for r in guess.reasons)
+    elif name == "svh":  # the flap e2 carries the ring and little fingers
+        assert guess.palm_link == "right_hand_e1" and parts["right_hand_e2"] == "palm"
+        expect = {"index": "lpt", "middle": "kos", "ring": "jnr", "little": "imq"}
+        for finger, links in expect.items():
+            assert [parts[f"right_hand_{l}"] for l in links] == [
+                f"{finger}_proximal", f"{finger}_middle", f"{finger}_distal"], finger
+        assert [parts[f"right_hand_{l}"] for l in "abc"] == ["thumb_proximal", "thumb_middle", "thumb_distal"]
+        assert any("as on a right hand" in r and "but" not in r for r in guess.reasons)
+    else:  # the fixed finger opposes the two that swivel; the palm faces +z, where they curl
+        assert parts["finger_1_prox_link"] == parts["finger_2_prox_link"] == "palm"
+        assert {parts["finger_1_med_liink"], parts["finger_2_med_link"]} == {"index_proximal", "middle_proximal"}
+        assert _angle(guess.palm.normal, (0, 0, 1)) < 5 and _angle(guess.palm.finger, (0, 1, 0)) < 5
+        assert any(r.startswith("handedness: none") for r in guess.reasons)
+
+
 def test_a_chain_without_fingers_says_so(tmp_path):
     from cmt_core.errors import DescriptionError
 

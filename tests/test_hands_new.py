@@ -115,6 +115,8 @@ class TestGeneratedMeshHandPackage(GeneratedPackageContract):
 # ---------------------------------------------------------------------- other families
 FAMILIES = {
     "opposed3": hand_urdfs.opposed_three_finger_hand,
+    "flat3": lambda folder: hand_urdfs.opposed_three_finger_hand(folder, flat=True),
+    "flapped5": lambda folder: hand_urdfs.wristed_five_finger_hand(folder, fingers_on_flap=True),
     "wristed5": hand_urdfs.wristed_five_finger_hand,
     "meshpalm5": hand_urdfs.mesh_palm_five_finger_hand,
 }
@@ -130,7 +132,7 @@ def family_package(request, tmp_path_factory):
 
 
 class TestGeneratedFamilyPackages(GeneratedPackageContract):
-    """Generated packages of three other hand families pass the contract unchanged."""
+    """Generated packages of other hand families pass the contract unchanged."""
 
     @pytest.fixture(scope="class")
     @classmethod
@@ -250,13 +252,54 @@ def test_fitted_primitive_matches_a_primitive_mesh(shape, tmp_path):
     assert np.allclose(prim.origin_matrix()[:3, 3], turn[:3, 3], atol=5e-4)
 
 
+def test_mesh_of_convex_pieces_gets_a_primitive_each(tmp_path):
+    """A palm written as overlapping convex pieces (a slab, knuckle blocks, a thumb block) is
+    one box per piece, not one box around them all; where two pieces overlap the faces inside
+    the solid are not counted as its surface."""
+    trimesh = pytest.importorskip("trimesh")
+    from cmt_core.hands.fit import FIT_TOLERANCE, fit_primitive, fit_primitives, mesh_samples
+
+    mesh = trimesh.load(hand_urdfs.pieced_palm_mesh(tmp_path), force="mesh")
+    _, _, one_worst = fit_primitive("palm", mesh_samples(mesh), mesh=mesh)
+    assert one_worst > FIT_TOLERANCE, "one box around the pieces is further than the tolerance"
+    prims, mean, worst = fit_primitives("palm", mesh)
+    assert len(prims) == 6 and {p.kind for p in prims} == {"box"} and worst < 0.001, (prims, worst)
+
+
+def test_one_primitive_where_one_fits(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    from cmt_core.hands.fit import fit_primitives
+
+    mesh = trimesh.creation.capsule(height=0.03, radius=0.009, count=[24, 24])
+    prims, _, worst = fit_primitives("l", mesh)
+    assert [p.kind for p in prims] == ["capsule"] and worst < 0.0006
+
+
+@pytest.mark.parametrize("mesh, most_mm", [("ability_hand/meshes/collision/FB_palm_ref_MIR.obj", 8.0),
+                                           ("barrett_hand/meshes/collision/base_link_cylinder.obj", 1.0),
+                                           ("schunk_hand/meshes/collision/finger_tip.obj", 5.0)])
+def test_real_collision_meshes_fit_closely(mesh, most_mm, reference_dir):
+    """Real third-party collision meshes (convex decompositions with overlapping and flat
+    pieces): the Ability palm, one capsule 30 mm off at worst, comes within 8 mm; the Barrett
+    palm (a cylinder meshed apart from its caps) and the SVH fingertip within 1 and 5 mm."""
+    trimesh = pytest.importorskip("trimesh")
+    from cmt_core.hands.fit import fit_primitives
+
+    path = reference_dir / "hands" / mesh
+    if not path.is_file():
+        pytest.skip(f"{path} is not present")
+    prims, _, worst = fit_primitives("l", trimesh.load(path, force="mesh"))
+    assert worst * 1000 < most_mm, (len(prims), worst)
+
+
 def test_fit_primitives_command(tmp_path, capsys):
     urdf = hand_urdfs.mesh_fingertip_hand(tmp_path)
     out = tmp_path / "fitted.urdf"
     assert cli_main(["hands", "fit-primitives", "--urdf", str(urdf), "--out", str(out), "--json"]) == 0
     fits = json.loads(capsys.readouterr().out)["fits"]
     assert set(fits) == {"index_distal", "middle_distal", "thumb_distal"}
-    assert all(f["kind"] == "capsule" and abs(f["dims"][0] - 0.008) < 0.001 for f in fits.values())
+    assert all(f["kind"] == "capsule" and len(f["primitives"]) == 1 and abs(f["primitives"][0]["dims"][0] - 0.008) < 0.001
+               for f in fits.values())
     assert parse_urdf(out).mesh_only_links() == []
 
 

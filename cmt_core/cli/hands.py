@@ -40,9 +40,16 @@ def _approximated_lines(info: dict) -> list[str]:
     """One line per link whose collision cmt's model approximates or lacks."""
     lines = []
     for link, rec in info["approximated"].items():
-        where = ("written into the URDF: simulators collide with the same primitive" if rec.get("where") == "urdf"
+        where = ("written into the URDF: simulators collide with the same primitives" if rec.get("where") == "urdf"
                  else "fitted as the hand loads: simulators still collide with the URDF's mesh")
-        lines.append(f"{link}: {rec.get('kind', 'primitive')} fitted to its collision mesh, worst deviation "
+        kinds = str(rec.get("kind", "primitive")).split("+")
+        if len(kinds) > 1:
+            counts = {k: kinds.count(k) for k in dict.fromkeys(kinds)}
+            shape = f"{len(kinds)} primitives (" + ", ".join(f"{n} {k}{'es' if n > 1 and k == 'box' else 's' if n > 1 else ''}"
+                                                          for k, n in counts.items()) + ")"
+        else:
+            shape = kinds[0]
+        lines.append(f"{link}: {shape} fitted to its collision mesh, worst deviation "
                      f"{float(rec['worst_mm']):.1f} mm ({where})")
     for link in info["unmodelled_meshes"]:
         lines.append(f"{link}: collides by mesh in the URDF (simulators), absent from cmt's model (it carries no part)")
@@ -118,7 +125,8 @@ def fit_primitives(args) -> int:
         write_fitted_urdf(args.urdf, fits, args.out)
     if args.json:
         print_json({"urdf": args.urdf, "out": args.out, "fits": {
-            l: {"kind": f.primitive.kind, "dims": list(f.primitive.dims), "origin": [list(r) for r in f.primitive.origin],
+            l: {"kind": f.kind, "primitives": [{"kind": p.kind, "dims": list(p.dims), "origin": [list(r) for r in p.origin]}
+                                                for p in f.primitives],
                 "meshes": list(f.meshes), "worst_mm": f.worst_mm, "mean_mm": f.mean_mm} for l, f in fits.items()}})
         return 0
     if not fits:

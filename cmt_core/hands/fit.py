@@ -1,9 +1,9 @@
 """Collision primitives fitted to a link's collision mesh.
 
 cmt's hands collide through primitives (:mod:`cmt_core.hands.primitives`), whose signed
-distance is analytic and differentiable. A URDF link with mesh collision gets one primitive
-(a box, a cylinder, a capsule or a sphere) fitted to the union of its meshes, beside any primitives the
-link already has:
+distance is analytic and differentiable. A URDF link with mesh collision gets primitives
+(boxes, cylinders, capsules, spheres) fitted to the union of its meshes, beside any primitives
+the link already has. One primitive first:
 
 - the mesh surface is sampled (S points, link frame, metres);
 - candidates are built in three frames (the link's own axes, the samples' principal axes,
@@ -13,6 +13,26 @@ link already has:
 - the candidate with the smallest symmetric mean deviation wins: mean |signed distance| of
   the mesh samples to the primitive plus mean distance of the primitive's own surface
   samples to the mesh samples.
+
+Where that one primitive is further than :data:`FIT_TOLERANCE` from the mesh at worst (a palm
+with a thumb pocket, a phalanx with a pad), the link gets several primitives:
+
+- the mesh is read as its bodies (a convex decomposition is written as one file of several
+  closed pieces; an open body stands for its convex hull, a flat one lying on a solid piece, a
+  cap meshed apart, adds nothing). The mesh's outer surface is each piece's samples outside
+  the other pieces: faces where pieces overlap are inside the solid, not on it;
+- each piece (or the whole mesh, when it is one body) is fitted with one primitive, chosen
+  from candidates spanning the piece's surface samples and points inside it by the mean
+  distance of those surface samples to it plus the mean distance of its own surface outside
+  the mesh, and a quarter of the largest of each (its faces inside the mesh, where it meets
+  the neighbouring pieces, cost nothing);
+- while the union misses the mesh by more than the tolerance, the piece it misses most is cut
+  in two (k-means of the points inside it), up to :data:`MAX_PIECES` primitives; the union
+  with the smallest worst deviation wins.
+
+A union is measured like one primitive: outer-surface samples to the union's signed distance
+(the smallest over its primitives), and samples of each primitive's surface that lie outside
+the others to the mesh.
 
 The worst deviation (largest of both directions, mm) is reported, so a user knows how far the
 model's hand is from the simulator's. ``cmt hands fit-primitives`` runs this on a URDF.
@@ -28,27 +48,40 @@ import numpy as np
 import torch
 
 from ..errors import DescriptionError
-from .primitives import KIND_CODES, Primitive, local_signed_distance, sample_primitive_surface
+from .primitives import KIND_CODES, Primitive, farthest_point_indices, local_signed_distance, sample_primitive_surface
 
 #: surface samples drawn from each link's meshes
 MESH_SAMPLES = 3000
 #: percentiles tried for a capsule's or sphere's radius
 RADIUS_PERCENTILES = (70, 85, 95, 100)
+#: a fit further than this (m) from its mesh at worst is cut into several primitives
+FIT_TOLERANCE = 0.004
+#: most primitives fitted to one link's meshes
+MAX_PIECES = 12
+#: neighbouring pieces of a cut mesh share the samples within this distance (m) of their border
+PIECE_OVERLAP = 0.003
 
 
 @dataclass(frozen=True)
 class PrimitiveFit:
-    """The primitive fitted to one link's collision meshes and how far it is from them."""
+    """The primitives fitted to one link's collision meshes and how far they are from them."""
 
     link: str
-    primitive: Primitive
+    primitives: tuple[Primitive, ...]
     meshes: tuple[str, ...]  #: the mesh files, as the URDF names them
     worst_mm: float  #: largest deviation between mesh and primitive surfaces, mm
     mean_mm: float  #: symmetric mean deviation, mm
 
+    @property
+    def kind(self) -> str:
+        """The primitives' kinds, e.g. ``capsule`` or ``box+box+cylinder``."""
+        return "+".join(p.kind for p in self.primitives)
+
     def summary(self) -> str:
-        dims = ", ".join(f"{d * 1000:.1f}" for d in self.primitive.dims if d > 0)
-        return (f"{self.link}: {self.primitive.kind} ({dims} mm) fitted to {', '.join(self.meshes)}; "
+        shapes = "; ".join(f"{p.kind} " + "(" + ", ".join(f"{d * 1000:.1f}" for d in p.dims if d > 0) + " mm)"
+                           for p in self.primitives)
+        pieces = f"{len(self.primitives)} primitives: " if len(self.primitives) > 1 else ""
+        return (f"{self.link}: {pieces}{shapes} fitted to {', '.join(self.meshes)}; "
                 f"mean deviation {self.mean_mm:.1f} mm, worst {self.worst_mm:.1f} mm")
 
 
@@ -77,12 +110,18 @@ def link_mesh(meshes):
     return trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
 
 
-def mesh_samples(mesh, count: int = MESH_SAMPLES, seed: int = 0) -> np.ndarray:
-    """(S, 3) points on the surface of a mesh (its vertices and ``count`` area-uniform samples)."""
+def mesh_samples(mesh, count: int = MESH_SAMPLES, seed: int = 0, normals: bool = False):
+    """(S, 3) points on the surface of a mesh (its vertices and ``count`` area-uniform samples);
+    with ``normals``, also their (S, 3) outward normals (face normals, vertex normals)."""
     import trimesh
 
-    points, _ = trimesh.sample.sample_surface(mesh, count, seed=seed)
-    return np.concatenate([np.asarray(points, dtype=np.float64), np.asarray(mesh.vertices, dtype=np.float64)])
+    points, faces = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    pts = np.concatenate([np.asarray(points, dtype=np.float64), np.asarray(mesh.vertices, dtype=np.float64)])
+    if not normals:
+        return pts
+    nrm = np.concatenate([np.asarray(mesh.face_normals, dtype=np.float64)[faces],
+                          np.asarray(mesh.vertex_normals, dtype=np.float64)])
+    return pts, nrm
 
 
 def _frame(rotation: np.ndarray, centre: np.ndarray) -> tuple[tuple[float, ...], ...]:
@@ -197,8 +236,223 @@ def fit_primitive(link: str, points: np.ndarray, mesh=None, seed: int = 0) -> tu
     return best
 
 
+def _union_distance(prims: tuple[Primitive, ...], pts: np.ndarray) -> np.ndarray:
+    """(S,) |signed distance| of points (link frame) to a union of primitives (its smallest SDF)."""
+    o = np.stack([p.origin_matrix() for p in prims])
+    local = np.einsum("mji,msj->msi", o[:, :3, :3], pts[None] - o[:, None, :3, 3])
+    sd = local_signed_distance(
+        torch.tensor([KIND_CODES[p.kind] for p in prims]), torch.tensor([p.dims for p in prims], dtype=torch.float64),
+        torch.as_tensor(local, dtype=torch.float64),
+    )
+    return sd.min(dim=0).values.abs().numpy()
+
+
+def _union_deviation(prims: tuple[Primitive, ...], pts: np.ndarray, back_distance,
+                     rng: np.random.Generator) -> tuple[float, float]:
+    """(mean, worst) symmetric deviation (m) between a union of primitives and a mesh's samples;
+    a primitive's surface inside another primitive is not the union's surface and is skipped."""
+    if len(prims) == 1:
+        return _deviation(prims[0], pts, back_distance, rng)
+    there = _union_distance(prims, pts)
+    area = np.array([p.area for p in prims])
+    own = []
+    for i, p in enumerate(prims):
+        s, _ = sample_primitive_surface(p, max(50, int(2000 * area[i] / area.sum())), rng)
+        rest = prims[:i] + prims[i + 1:]
+        o = np.stack([q.origin_matrix() for q in rest])
+        local = np.einsum("mji,msj->msi", o[:, :3, :3], s[None] - o[:, None, :3, 3])
+        sd = local_signed_distance(
+            torch.tensor([KIND_CODES[q.kind] for q in rest]), torch.tensor([q.dims for q in rest], dtype=torch.float64),
+            torch.as_tensor(local, dtype=torch.float64),
+        ).min(dim=0).values.numpy()
+        own.append(s[sd > -1e-4])
+    own = np.concatenate(own)
+    back = back_distance(own) if len(own) else np.zeros(1)
+    return float(there.mean() + back.mean()) / 2, float(max(there.max(), back.max()))
+
+
+def _kmeans(pts: np.ndarray, k: int, seed: int = 0, iters: int = 25) -> np.ndarray:
+    """(k, 3) cluster centres of points: Lloyd's k-means started from farthest points."""
+    centres = pts[farthest_point_indices(pts, k, seed)]
+    for _ in range(iters):
+        labels = ((pts[:, None] - centres[None]) ** 2).sum(-1).argmin(1)
+        new = np.stack([pts[labels == c].mean(0) if (labels == c).any() else centres[c] for c in range(k)])
+        if np.allclose(new, centres):
+            break
+        centres = new
+    return centres
+
+
+def _overlapping_groups(pts: np.ndarray, centres: np.ndarray, margin: float = PIECE_OVERLAP) -> list[np.ndarray]:
+    """Each centre's points, those within ``margin`` of being nearer another centre included,
+    so that neighbouring pieces overlap instead of leaving a seam between them."""
+    d = np.sqrt(((pts[:, None] - centres[None]) ** 2).sum(-1))
+    nearest = d.min(1)
+    return [pts[d[:, c] <= nearest + margin] for c in range(len(centres))]
+
+
+def _outside_distance(mesh_pts: np.ndarray, mesh_normals: np.ndarray):
+    """A function: points -> how far each lies outside the mesh (0 inside), from the nearest
+    mesh sample and its outward normal."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(mesh_pts)
+
+    def outside(q):
+        dist, i = tree.query(q)
+        return np.where(((q - mesh_pts[i]) * mesh_normals[i]).sum(-1) > 0, dist, 0.0)
+
+    return outside
+
+
+def _fit_piece(link: str, group: np.ndarray, outside, seed: int, volume: np.ndarray | None = None) -> Primitive:
+    """Best primitive for one piece of a mesh: mean distance of the piece's outer-surface
+    samples to its surface plus mean distance of its own surface outside the mesh, and a
+    quarter of the largest of each, so that no corner strays far (its faces inside the mesh,
+    where the piece meets its neighbours, cost nothing). Candidates span the piece's surface
+    samples and the points inside it (``volume``)."""
+    span = group if volume is None or not len(volume) else np.concatenate([group, volume])
+    best = None
+    for prim in _candidates(link, span):
+        rng = np.random.default_rng(seed)
+        own, _ = sample_primitive_surface(prim, 400, rng)
+        near, out = _mesh_distance(prim, group), outside(own)
+        score = float(near.mean() + out.mean() + 0.25 * (near.max() + out.max()))
+        if best is None or score < best[1]:
+            best = (prim, score)
+    return best[0]
+
+
+def _volume_samples(piece, count: int, seed: int) -> np.ndarray:
+    """(N, 3) points inside a closed piece (uniform in its box, kept where inside)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = piece.bounds
+    q = rng.uniform(lo, hi, size=(count * 3, 3))
+    try:
+        inside = piece.contains(q)
+    except Exception:  # noqa: BLE001 - containment needs a closed mesh; a box-full then
+        inside = np.ones(len(q), dtype=bool)
+    return q[inside][:count]
+
+
+def _convex_pieces(mesh) -> list:
+    """The mesh's bodies (its convex pieces, where it was written as several), each closed: an
+    open body by its convex hull; a flat body lying on a solid one (a cap meshed apart) dropped."""
+    import trimesh
+
+    m = mesh.copy()
+    m.merge_vertices()
+    try:
+        bodies = m.split(only_watertight=False)
+    except Exception:  # noqa: BLE001 - splitting needs a graph library; one body then
+        bodies = [m]
+    pieces = []
+    for body in bodies:
+        if len(body.faces) < 4:
+            continue
+        if body.is_watertight and body.volume > 0:
+            pieces.append(body)
+            continue
+        try:
+            pieces.append(body.convex_hull)
+        except Exception:  # noqa: BLE001 - a degenerate body (a line) adds no surface
+            continue
+    solid = [p for p in pieces if p.volume > 1e-9]
+    out = list(solid)
+    for p in pieces:
+        if p.volume > 1e-9:
+            continue
+        covered = any(float(np.abs(trimesh.proximity.signed_distance(q, p.vertices)).max()) <= 1e-3 or
+                      bool((trimesh.proximity.signed_distance(q, p.vertices) >= -1e-3).all()) for q in solid)
+        if not covered:
+            out.append(p)
+    return sorted(out, key=lambda p: -p.area) or [mesh]
+
+
+def _outer_samples(pieces, seed: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """Samples of a mesh's outer surface: each piece's samples outside the other pieces (faces
+    where pieces overlap are inside the solid, not on it). Returns points, normals and each
+    piece's share of them."""
+    import trimesh
+
+    total = sum(q.area for q in pieces)
+    pts, nrm, shares = [], [], []
+    for i, piece in enumerate(pieces):
+        own, normals = mesh_samples(piece, count=max(300, int(MESH_SAMPLES * piece.area / total)), seed=seed,
+                                    normals=True)
+        inside = np.zeros(len(own), dtype=bool)
+        for j, other in enumerate(pieces):
+            if j != i and other.volume > 1e-9:
+                inside |= trimesh.proximity.signed_distance(other, own) > 5e-4  # positive inside
+        pts.append(own[~inside])
+        nrm.append(normals[~inside])
+        shares.append(own[~inside])
+    return np.concatenate(pts), np.concatenate(nrm), shares
+
+
+def fit_primitives(link: str, mesh, seed: int = 0, tolerance: float | None = None,
+                   max_pieces: int | None = None) -> tuple[tuple[Primitive, ...], float, float]:
+    """Primitives for one link's collision mesh (link frame): (primitives, mean m, worst m).
+
+    One primitive where it is within ``tolerance`` of the mesh at worst; otherwise one for
+    each piece of the mesh's outer surface, its convex pieces or k-means clusters (see the
+    module docstring): the fewest within the tolerance, else the closest.
+    """
+    import trimesh
+
+    tolerance = FIT_TOLERANCE if tolerance is None else tolerance
+    max_pieces = MAX_PIECES if max_pieces is None else max_pieces
+
+    def to_surface(q):
+        return np.abs(trimesh.proximity.closest_point(mesh, q)[1])
+
+    with np.errstate(invalid="ignore", divide="ignore"):  # a flat body's volume is 0 / 0
+        pieces = _convex_pieces(mesh)
+    if len(pieces) > 1:
+        pts, normals, shares = _outer_samples(pieces, seed)
+    else:
+        (pts, normals), shares = mesh_samples(mesh, seed=seed, normals=True), []
+
+    def measure(prims):
+        return _union_deviation(prims, pts, to_surface, np.random.default_rng(seed))
+
+    prim, _, _ = fit_primitive(link, pts, seed=seed)
+    best = ((prim,), *measure((prim,)))
+    if best[2] <= tolerance:
+        return best
+    outside = _outside_distance(pts, normals)
+    # greedy cuts: start from the mesh's pieces (or the whole), fit each, and cut the piece the
+    # union misses most in two (k-means of the points inside it) until within the tolerance
+    solids = pieces if 1 < len(shares) <= max_pieces else [mesh]
+    groups = list(shares) if len(solids) > 1 else [pts]
+    volumes = [_volume_samples(p, 1500, seed) for p in solids]
+    fitted = [_fit_piece(link, g, outside, seed, v) for g, v in zip(groups, volumes)]
+    while True:
+        prims = tuple(dict.fromkeys(fitted))
+        mean, worst = measure(prims)
+        if worst < best[2] - 1e-4:
+            best = (prims, mean, worst)
+        if best[2] <= tolerance or len(groups) >= max_pieces:
+            return best
+        misses = [float(_union_distance(prims, g).max()) if len(g) else 0.0 for g in groups]
+        rng = np.random.default_rng(seed)
+        for i, p in enumerate(fitted):  # a primitive reaching out of the mesh counts for its piece
+            own, _ = sample_primitive_surface(p, 300, rng)
+            misses[i] = max(misses[i], float(outside(own).max()))
+        i = int(np.argmax(misses))
+        if len(volumes[i]) < 8:
+            return best
+        centres = _kmeans(volumes[i], 2, seed)
+        halves = _overlapping_groups(groups[i], centres)
+        inner = _overlapping_groups(volumes[i], centres, margin=0.0)
+        if min(len(h) for h in halves) < 4:
+            return best
+        groups[i:i + 1], volumes[i:i + 1] = halves, inner
+        fitted[i:i + 1] = [_fit_piece(link, h, outside, seed, v) for h, v in zip(halves, inner)]
+
+
 def fit_link_meshes(facts, links: Iterable[str] | None = None, seed: int = 0) -> dict[str, PrimitiveFit]:
-    """Fit one primitive to the collision meshes of each link of a URDF (:class:`UrdfFacts`)
+    """Fit primitives to the collision meshes of each link of a URDF (:class:`UrdfFacts`)
     that has any.
 
     links: restrict to these links (e.g. the links a description maps to parts); default all.
@@ -214,10 +468,10 @@ def fit_link_meshes(facts, links: Iterable[str] | None = None, seed: int = 0) ->
         meshes = [m for m in facts.meshes if m.link == link]
         key = tuple((str(m.path), m.scale, m.origin) for m in meshes)
         if key not in done:  # fingers often share one mesh: fit it once
-            mesh = link_mesh(meshes)
-            done[key] = fit_primitive(link, mesh_samples(mesh, seed=seed), mesh=mesh, seed=seed)
-        prim, mean, worst = done[key]
-        out[link] = PrimitiveFit(link, replace(prim, link=link), tuple(m.filename for m in meshes), worst * 1000, mean * 1000)
+            done[key] = fit_primitives(link, link_mesh(meshes), seed=seed)
+        prims, mean, worst = done[key]
+        out[link] = PrimitiveFit(link, tuple(replace(p, link=link) for p in prims), tuple(m.filename for m in meshes),
+                                 worst * 1000, mean * 1000)
     return out
 
 
@@ -272,8 +526,9 @@ def write_fitted_urdf(urdf: str | Path, fits: dict[str, PrimitiveFit], out: str 
             geom = col.find("geometry")
             if geom is not None and len(geom) and geom[0].tag == "mesh":
                 link.remove(col)
-        for text in urdf_collision_elements(fit.primitive):
-            link.append(ET.fromstring(text))
+        for prim in fit.primitives:
+            for text in urdf_collision_elements(prim):
+                link.append(ET.fromstring(text))
     out = Path(out)
     tree.write(str(out), encoding="utf-8", xml_declaration=True)
     return out

@@ -6,7 +6,8 @@ The guess, each step recorded in :attr:`HandGuess.reasons`:
   with moving joints leave (a forearm and a wrist above it carry no part). A branch that
   moves by one joint and ends there is a palm flap (palm), not a finger;
 - **fingers**: each other branch, followed to its leaf along the child with the most moving
-  joints;
+  joints; a branch that forks into two or more chains with moving joints (a palm flap that
+  carries the ring and little fingers) is palm down to the fork, each chain a finger;
 - **phalanges**: along a finger, links are grouped into segments: a link fixed to its parent
   without collision, or a joint within 3 mm of the previous one (a knuckle's two axes),
   stays in the segment; a segment without geometry joins its neighbour. A finger's leading
@@ -15,15 +16,18 @@ The guess, each step recorded in :attr:`HandGuess.reasons`:
   distal); earlier ones are palm, or thumb proximal on the thumb (as in MANO, whose thumb
   proximal part is the metacarpal);
 - **thumb**: the finger whose flexion axis (its last joint that moves geometry) is least
-  parallel to the other fingers'; where the axes do not tell, the finger whose base lies
-  furthest from the others' (it opposes them);
+  parallel to the other fingers'; where the axes do not tell, the one finger that points
+  against the others (base to tip; a fixed finger facing two across the palm), else the
+  finger whose base lies furthest from the others' (it opposes them);
 - **finger names**: the others in order across the palm from the thumb side: index,
   middle, ring, little;
-- **palm frame**: ``finger`` the mean direction from each finger's first joint to its distal
+- **palm frame**: ``finger`` the mean direction from each finger's first flexing joint to its distal
   joint; ``normal`` the direction the fingertips move when the fingers flex (towards a held
   object), or ``finger`` itself where the fingers close from all sides or against a thumb
   across the palm (they grip above the palm; ``finger`` then points to the thumb);
   ``centre`` the palm surface point facing ``normal`` nearest the palm's centroid;
+- **handedness**: a right hand has its thumb on the ``finger x normal`` side; a thumb midway
+  between the other fingers (a symmetric hand) has none;
 - **fingertips**: on each distal segment's collision, the point within 5 mm of its far end
   that lies furthest in the direction the fingertip moves when it flexes (the pad).
 
@@ -56,6 +60,8 @@ FLEX_COS = 0.7
 AXIS_TIE = 0.15
 #: a thumb whose tip moves against the others' (cos below minus this) grips above the palm
 OPPOSED_COS = 0.7
+#: a thumb base within this distance (m) of the others' middle, across the palm, gives no handedness
+HANDED_GAP = 0.005
 #: non-thumb finger names, from the thumb side across the palm
 FINGER_ORDER = ("index", "middle", "ring", "little")
 
@@ -74,6 +80,7 @@ class FingerGuess:
     flex_link: str = ""  #: the link moved by the finger's last joint that moves geometry
     tip_link: str = ""
     tip_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    flex_base: np.ndarray | None = None  #: (3,) world position of the first joint that flexes it
 
 
 @dataclass
@@ -251,6 +258,36 @@ def find_palm(facts: UrdfFacts, where: str = "the URDF") -> tuple[str, list[str]
     return node, above, branches, []
 
 
+def split_forks(facts: UrdfFacts, branches: list[str]) -> tuple[list[str], list[str]]:
+    """Finger roots and palm links of the palm's branches: a branch that forks into two or more
+    chains with moving joints each (a palm flap carrying the ring and little fingers) is palm
+    down to the fork, and each chain below it is a finger (forks below forks alike).
+    Returns ``(finger roots, palm links)``."""
+    children, joint_of, moving_below = _tree(facts)
+
+    def weight(c):
+        return moving_below[c] + (joint_of[c].type != "fixed")
+
+    roots, palm = [], []
+    stack = list(branches)
+    while stack:
+        root = stack.pop(0)
+        trunk, node = [root], root
+        while True:
+            kids = children[node]
+            long = [c for c in kids if weight(c) >= 2]
+            if len(long) >= 2:
+                palm += trunk
+                stack[:0] = long  # the chains below the fork, in URDF order
+                break
+            if not kids:
+                roots.append(root)
+                break
+            node = max(kids, key=lambda c: (weight(c), -kids.index(c)))
+            trunk.append(node)
+    return roots, palm
+
+
 def guess_hand(urdf: str | Path, name: str, *, left: bool = False, surface_points: int = 1024,
                fitted: dict[str, dict] | None = None) -> HandGuess:
     """Guess a description of the hand in ``urdf`` (see the module docstring)."""
@@ -268,6 +305,9 @@ def guess_hand(urdf: str | Path, name: str, *, left: bool = False, surface_point
     )
     if flaps:
         reasons.append(f"palm parts: {flaps} move by one joint only and end there (palm flaps, not fingers)")
+    branches, forked = split_forks(facts, branches)
+    if forked:
+        reasons.append(f"palm parts: {forked} carry several fingers each (a palm flap down to where they fork)")
 
     # full joint values at the open pose: every joint 0 clamped into its limits
     moving = [j for j in facts.joints if j.type != "fixed"]
@@ -297,7 +337,9 @@ def guess_hand(urdf: str | Path, name: str, *, left: bool = False, surface_point
         for seg in segments:
             axes = [joint_frame(l)[:3, :3] @ np.asarray(joint_of[l].axis) for l in seg if joint_of[l].type != "fixed"]
             flexes.append(any(abs(float(a @ axis)) > FLEX_COS for a in axes))
-        fingers.append(FingerGuess("", chain, segments, {}, joint_frame(b)[:3, 3], axis, flexes, last_moving))
+        lead = next((i for i, flex in enumerate(flexes) if flex), 0)
+        fingers.append(FingerGuess("", chain, segments, {}, joint_frame(b)[:3, 3], axis, flexes, last_moving,
+                                   flex_base=joint_frame(segments[lead][0])[:3, 3]))
 
     # thumb: the finger whose last joint axis is least parallel to the others'; when the
     # axes do not tell (all parallel, as on a gripper whose fingers close on one plane), the
@@ -313,13 +355,30 @@ def guess_hand(urdf: str | Path, name: str, *, left: bool = False, surface_point
                 + ", ".join(f"{s:.2f}" for i, s in enumerate(scores) if i != thumb) + ")"
             )
         else:
+            # the finger that points against the others (a fixed finger facing two across the
+            # palm), else the one whose base lies furthest from the others' bases
+            def pointing(f):
+                d = T[index[f.chain[-1]]][:3, 3] - f.base
+                return d / max(np.linalg.norm(d), 1e-9)
+
+            facing = np.round([np.mean([float(pointing(f) @ pointing(g)) for g in fingers if g is not f])
+                               for f in fingers], 3)
             apart = np.round([np.linalg.norm(f.base - np.mean([g.base for g in fingers if g is not f], axis=0))
                               for f in fingers], 3)
-            thumb = int(np.argmax(apart))
-            if float(np.ptp(apart)) < 1e-3:
+            if float(np.ptp(facing)) >= AXIS_TIE and int(np.sum(facing <= facing.min() + 1e-3)) == 1:
+                thumb = int(np.argmin(facing))
+                reasons.append(
+                    f"thumb: the chain from {fingers[thumb].chain[0]!r}, which points against the other fingers "
+                    f"(mean cos {facing[thumb]:.2f} with their directions; others "
+                    + ", ".join(f"{x:.2f}" for i, x in enumerate(facing) if i != thumb)
+                    + f"; the flexion axes do not tell, mean |cos| {scores.min():.2f} to {scores.max():.2f})"
+                )
+            elif float(np.ptp(apart)) < 1e-3:
+                thumb = int(np.argmax(apart))
                 reasons.append(f"thumb: the chain from {fingers[thumb].chain[0]!r}, the first in URDF order (the fingers "
                                "are alike: parallel flexion axes, bases evenly spread)")
             else:
+                thumb = int(np.argmax(apart))
                 reasons.append(
                     f"thumb: the chain from {fingers[thumb].chain[0]!r}, whose base lies furthest from the other fingers' "
                     f"bases ({apart[thumb] * 1000:.0f} mm; the flexion axes do not tell, mean |cos| {scores.min():.2f} "
@@ -359,7 +418,7 @@ def guess_hand(urdf: str | Path, name: str, *, left: bool = False, surface_point
         others[i].name = FINGER_ORDER[rank]
     reasons.append("fingers " + why + ": " + ", ".join(f"{others[i].name} = {others[i].chain[0]!r}" for i in order))
 
-    link_parts: dict[str, str] = {palm: "palm"}
+    link_parts: dict[str, str] = {palm: "palm", **{l: "palm" for l in forked}}
     for flap in flaps:
         stack = [flap]
         while stack:
@@ -448,12 +507,16 @@ def _palm_and_tips(guess: HandGuess, facts: UrdfFacts, left: bool) -> None:
 
     others = [f for f in guess.fingers if f.name != "thumb"]
     thumb = next(f for f in guess.fingers if f.name == "thumb")
-    # finger: along the fingers' joints, first joint to the joint of the distal segment (the pad
-    # points lie off that line, by the phalanx's radius); the tips where a finger has one joint
+    # finger: along the fingers' joints, first flexing joint (past a swivel or a metacarpal) to
+    # the joint of the distal segment (the pad points lie off that line, by the phalanx's
+    # radius); the tips where a finger has one joint
     axes = []
     for f in others or guess.fingers:
-        far = pivots[f.name] - f.base
-        axes.append(far / np.linalg.norm(far) if np.linalg.norm(far) > 0.005 else tips[f.name] - f.base)
+        base = f.base if f.flex_base is None else f.flex_base
+        far = pivots[f.name] - base
+        if np.linalg.norm(far) <= 0.005:
+            far = tips[f.name] - base
+        axes.append(far / max(np.linalg.norm(far), 1e-9))
     finger = np.mean(axes, axis=0)
     finger /= np.linalg.norm(finger)
     # fingers that close towards each other from all sides (a radial gripper), or a thumb that
@@ -498,7 +561,7 @@ def _palm_and_tips(guess: HandGuess, facts: UrdfFacts, left: bool) -> None:
         )
     else:
         guess.reasons.append(
-            "palm frame: finger = mean direction from each finger's first joint to its distal joint " + _fmt(finger) + "; normal = where the fingertips move "
+            "palm frame: finger = mean direction from each finger's first flexing joint to its distal joint " + _fmt(finger) + "; normal = where the fingertips move "
             "when the fingers flex " + _fmt(normal) + "; centre = palm surface facing it " + _fmt(centre)
         )
     guess.reasons.append("fingertips: on each distal segment, the pad point within 5 mm of its far end: "
@@ -507,6 +570,9 @@ def _palm_and_tips(guess: HandGuess, facts: UrdfFacts, left: bool) -> None:
         return
     # handedness: for a right hand the thumb lies on the side of finger x normal
     side = float(np.cross(finger, normal) @ (thumb.base - np.mean([f.base for f in others], axis=0)))
+    if abs(side) < HANDED_GAP:
+        guess.reasons.append("handedness: none, the thumb lies midway between the other fingers (a symmetric hand)")
+        return
     looks = "right" if side > 0 else "left"
     said = "left" if left else "right"
     note = "" if looks == said else f" (but it was said to be a {said} hand: check the thumb and the palm normal)"

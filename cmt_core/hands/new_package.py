@@ -160,7 +160,7 @@ def _write(urdf: Path, name: str, out: Path, module: str, package_dir: Path, *, 
     fits = fit_link_meshes(facts, links=[l for l in facts.links if l not in above])
     if fits:
         write_fitted_urdf(copied, fits, copied)
-    fitted = {l: {"kind": f.primitive.kind, "mesh": ", ".join(f.meshes), "worst_mm": f.worst_mm, "mean_mm": f.mean_mm}
+    fitted = {l: {"kind": f.kind, "pieces": len(f.primitives), "mesh": ", ".join(f.meshes), "worst_mm": f.worst_mm, "mean_mm": f.mean_mm}
               for l, f in fits.items()}
     guess = guess_hand(copied, name, left=left, surface_points=surface_points, fitted=fitted)
     guess.reasons += [f"fitted (written into the URDF): {f.summary()}" for f in fits.values()]

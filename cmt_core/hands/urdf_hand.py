@@ -95,6 +95,18 @@ class URDFHand(ArticulatedHand):
         self.full_joint_names = full_names
 
         limits = {j.name: (j.lower, j.upper) for j in facts.joints}
+        # a mimic joint coupled with an offset (value = multiplier * source + offset) starts part-way
+        # through its range and can run past its limit: its source's range narrows so that it
+        # stays within its own limits, as a simulator holds it
+        types = {j.name: j.type for j in facts.joints}
+        for n in full_names:
+            src, m, o = resolve(n)
+            if src == n or abs(o) < 1e-12 or abs(m) < 1e-12 or types.get(n) == "continuous":
+                continue
+            a, b = sorted(((limits[n][0] - o) / m, (limits[n][1] - o) / m))
+            lo, hi = max(limits[src][0], a), min(limits[src][1], b)
+            if lo <= hi:
+                limits[src] = (lo, hi)
         self.joint_limits = torch.tensor(
             [[limits[n][0] for n in self.joint_names], [limits[n][1] for n in self.joint_names]], dtype=dtype, device=self.device
         )
@@ -121,14 +133,14 @@ class URDFHand(ArticulatedHand):
 
         fits = fit_link_meshes(facts, links=desc.link_parts)  # mapped links with mesh collision
         self.approximated = {
-            link: {"kind": f.primitive.kind, "worst_mm": round(f.worst_mm, 2), "mean_mm": round(f.mean_mm, 2), "where": "load"}
+            link: {"kind": f.kind, "pieces": len(f.primitives), "worst_mm": round(f.worst_mm, 2), "mean_mm": round(f.mean_mm, 2), "where": "load"}
             for link, f in fits.items()
         }
         for link, rec in desc.fitted.items():
             self.approximated.setdefault(link, {**rec, "where": "urdf"})
         self.unmodelled_meshes = tuple(l for l in facts.mesh_links() if l not in fits)
         self._build_geometry(
-            (*facts.primitives, *(f.primitive for f in fits.values())),
+            (*facts.primitives, *(p for f in fits.values() for p in f.primitives)),
             desc.link_parts,
             desc.keypoints,
             num_surface_points=surface_points or desc.surface_points,
