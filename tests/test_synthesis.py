@@ -153,6 +153,22 @@ def test_hand_without_fingertip_parts_is_refused(hand):
         hand.surface_parts = saved
 
 
+def test_two_phalanx_fingers_touch_with_their_proximal_part():
+    """A finger without a middle part (a Barrett finger) offers its proximal part as the
+    second-last phalanx; a finger with one keeps its proximal part out."""
+    from cmt_core.parts import PART_IDS
+    from cmt_core.synthesis.contacts import contact_parts
+
+    present = [PART_IDS[n] for n in ("palm", "index_proximal", "index_distal", "thumb_proximal", "thumb_middle",
+                                     "thumb_distal")]
+    parts = set(contact_parts("distal_middle", present))
+    assert PART_IDS["index_proximal"] in parts and PART_IDS["thumb_proximal"] not in parts
+    assert {PART_IDS["index_distal"], PART_IDS["thumb_middle"], PART_IDS["thumb_distal"]} <= parts
+    assert PART_IDS["index_proximal"] not in contact_parts("distal_middle"), "without the hand's parts: as before"
+    with pytest.raises(ValueError, match="settle_steps"):
+        SynthesisConfig(settle_steps=-1)
+
+
 # ----------------------------------------------------------------------------- end to end
 @pytest.fixture(scope="module")
 def task_run(hand, bottle):

@@ -82,6 +82,11 @@ class SynthesisConfig:
     restarts: int = 32  #: B, grasps optimised in one batch (each one attempt)
     max_rounds: int = 3
     contacts: int = 4  #: n, contact points per grasp
+    #: after the annealed run, the contacts become each touching part's candidate nearest the
+    #: object and the pose settles on them for this many steps (half step sizes, no switches):
+    #: contacts drawn at random stay put through most of the run, and on a link that meets a
+    #: convex object along one line (a flat phalanx) most drawn points can never touch it
+    settle_steps: int = 50
     contact_region: ContactRegion = "distal_middle"
     #: Adam steps per parameter group; decayed by ``lr_decay`` over the run (cosine)
     lr_translation: float = 2e-3  #: m
@@ -116,6 +121,8 @@ class SynthesisConfig:
         for name in ("steps", "restarts", "max_rounds", "contacts", "object_points", "hand_points"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"SynthesisConfig.{name} must be ≥ 1, got {getattr(self, name)}")
+        if int(self.settle_steps) < 0:
+            raise ValueError(f"SynthesisConfig.settle_steps must be ≥ 0, got {self.settle_steps}")
         if self.contact_region not in ("distal_middle", "distal_middle_palm"):
             raise ValueError(f"contact_region must be 'distal_middle' or 'distal_middle_palm', got {self.contact_region!r}")
         if self.penetration_sdf not in ("grid", "mesh"):

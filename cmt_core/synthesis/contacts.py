@@ -1,7 +1,9 @@
 """Where a hand may touch the object: contact candidates among its surface samples.
 
 Candidates are the surface points on the **distal and middle** canonical parts (plus the
-palm with ``contact_region="distal_middle_palm"``), minus the clearly dorsal ones: at the
+palm with ``contact_region="distal_middle_palm"``); on a finger of two phalanges (no middle
+part: a Barrett finger, a two-link prosthetic finger) its proximal part stands in for the
+middle, since it is the second-last phalanx there. Then the clearly dorsal ones are dropped: at the
 open pose a candidate's outward normal must not point away from the grasp centre
 g = palm.centre + r·palm.normal (r = half the hand's reach along the palm normal, at least
 3 cm) by more than ``DORSAL_COS`` (the back of a finger cannot press an object the palm
@@ -25,9 +27,14 @@ DORSAL_COS = -0.3  #: cos of the largest angle between a candidate's normal and 
 MIN_REACH = 0.03  #: m, least distance of the grasp centre from the palm
 
 
-def contact_parts(region: str = "distal_middle") -> tuple[int, ...]:
-    """Canonical part ids that may carry contacts."""
+def contact_parts(region: str = "distal_middle", present=None) -> tuple[int, ...]:
+    """Canonical part ids that may carry contacts; ``present`` (the hand's part ids): a finger
+    with a proximal but no middle part contributes its proximal part."""
     ids = [i for i, n in enumerate(PART_NAMES) if n.endswith("_distal") or n.endswith("_middle")]
+    if present is not None:
+        have = {PART_NAMES[int(i)] for i in present}
+        ids += [PART_IDS[n] for n in PART_NAMES if n.endswith("_proximal") and n in have
+                and n.replace("_proximal", "_middle") not in have]
     if region == "distal_middle_palm":
         ids = [PART_IDS["palm"], *ids]
     elif region != "distal_middle":
@@ -37,7 +44,7 @@ def contact_parts(region: str = "distal_middle") -> tuple[int, ...]:
 
 def contact_candidates(hand: HandModel, region: str = "distal_middle", minimum: int = 1) -> Tensor:
     """(C,) int64 indices into the hand's surface points that may be contacts."""
-    allowed = torch.tensor(contact_parts(region), device=hand.device)
+    allowed = torch.tensor(contact_parts(region, hand.parts_present), device=hand.device)
     on_part = (hand.surface_parts[:, None] == allowed[None]).any(-1)
     if not bool(on_part.any()):
         present = [PART_NAMES[i] for i in hand.parts_present]

@@ -13,6 +13,12 @@ over ~6000 steps; Adam reaches comparable energies in a few hundred steps, which
 CPU affords. The contact proposal is scored at the same pose as the current choice, so it
 costs one distance query of n points per grasp and no extra forward pass.
 
+After the annealed run the pose settles for ``settle_steps`` (half step sizes, no switches)
+on the contacts it can reach: per touching part, the candidate nearest the object. Contacts
+drawn at random seldom switch in a few hundred steps, and a phalanx that meets a convex
+object along one line (the flat links of a Barrett hand) cannot bring most of its points to
+the surface; without this the contact-distance filter rejected most grasps of such hands.
+
 A round optimises ``restarts`` grasps; each is one *attempt*. After optimisation a grasp
 must pass cheap exact filters (:class:`~cmt_core.synthesis.config.AcceptanceConfig`:
 penetration, contact distance, self-penetration, task compliance of its contact map) and
@@ -391,6 +397,9 @@ class GraspSynthesis:
             poses0 = self.initial_poses(cfg.restarts, g)
             contacts0 = initial_contacts(self.hand, self.candidates, cfg.restarts, cfg.contacts, g)
             poses, contacts = self.optimise(poses0, contacts0, cfg.steps, g, desc=f"synthesis round {rnd + 1}")
+            if cfg.settle_steps > 0:
+                poses, contacts = self.optimise(poses, self.nearest_contacts(poses), cfg.settle_steps, g,
+                                                desc=f"settle round {rnd + 1}", lr_scale=0.5, switch=False)
             result.attempted += cfg.restarts
             result.rounds += 1
             accepted, metrics = self._judge(poses, contacts, int(seed) + rnd, result)
