@@ -112,14 +112,19 @@ def import_dexgraspbench(path: str | Path, root: str | Path, out_dir: str | Path
         by_object.setdefault(str(entry["obj_path"]), []).append((float(entry["obj_scale"]), g))
     if not by_object:
         raise ImportError_(f"no grasp could be read ({report.skipped[0] if report.skipped else 'no files'})")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    found = {}
     for obj_path, items in by_object.items():
         obj_dir = root / obj_path
         if not obj_dir.is_dir():
             report.skipped.append(f"{len(items)} grasps: object folder {obj_dir} does not exist (check --root)")
             continue
-        pieces = object_pieces(obj_dir)
+        found[obj_path] = object_pieces(obj_dir)
+    if not found:
+        raise ImportError_(report.skipped[-1])
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for obj_path, pieces in found.items():
+        items = by_object[obj_path]
         for scale, idx in group_by_scale([s for s, _ in items]):
             chosen = [items[i][1] for i in idx]
             out = out_dir / f"{Path(obj_path).name}_{scale_tag(scale)}.json"
@@ -132,8 +137,6 @@ def import_dexgraspbench(path: str | Path, root: str | Path, out_dir: str | Path
             report.grasps += len(chosen)
             report.clamped_grasps += sum(1 for g in chosen if g.clamped)
             report.worst_clamp = max([report.worst_clamp, *(max(g.clamped.values()) for g in chosen if g.clamped)])
-    if not report.files:
-        raise ImportError_(report.skipped[-1])
     return report
 
 
