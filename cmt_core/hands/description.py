@@ -28,10 +28,10 @@ Format (all lengths in metres, angles in radians; paths relative to the file)::
     joint_b = { source = "joint_a", multiplier = 1.0, offset = 0.0 }
 
     [fitted]                         # optional record: URDF primitives fitted to meshes
-    "link_3.0" = { mesh = "meshes/link_3.0.stl", worst_mm = 1.2, mean_mm = 0.4 }
+    "link_3.0" = { kind = "box+capsule", pieces = 2, mesh = "meshes/link_3.0.stl", worst_mm = 1.2, mean_mm = 0.4 }
 
 Link names with dots or other punctuation must be quoted keys (``"link_3.0" = "index_distal"``).
-A mapped link whose URDF collision includes meshes gets a primitive fitted to them when
+A mapped link whose URDF collision includes meshes gets primitives fitted to them when
 the hand loads (:mod:`cmt_core.hands.fit`; ``URDFHand.approximated`` says how close).
 
 Every problem raises :class:`~cmt_core.errors.DescriptionError` naming the file and the fix.

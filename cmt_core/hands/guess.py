@@ -152,7 +152,8 @@ class HandGuess:
         if self.fitted:
             lines += ["", "# collision primitives fitted to the meshes of these links (written into the URDF)", "[fitted]"]
             for link, rec in self.fitted.items():
-                body = ", ".join(f"{k} = {q(v) if isinstance(v, str) else round(float(v), 2)}" for k, v in rec.items())
+                body = ", ".join(f"{k} = {q(v) if isinstance(v, str) else v if isinstance(v, int) else round(float(v), 2)}"
+                                 for k, v in rec.items())
                 lines.append(f"{q(link)} = {{ {body} }}")
         return "\n".join(lines) + "\n"
 
