@@ -232,11 +232,17 @@ def test_registration_is_cheap_and_names_mano():
     assert "mano" in reg.hand_spec("mano").summary.lower()
 
 
-def test_default_backend_is_builtin_and_says_so(caplog):
+def test_default_backend_is_builtin_and_says_so_once(caplog, monkeypatch):
+    import cmt_plugins.hands.mano as mano_plugin
+
+    monkeypatch.setattr(mano_plugin, "_BUILTIN_NOTICE_SHOWN", False)
     with caplog.at_level(logging.INFO, logger="cmt.hands.mano"):
         hand = _registry().load_hand("mano", surface_points=256)
-    assert hand.backend == "mano-builtin"
-    assert any("mano-builtin" in r.getMessage() and r.levelno == logging.WARNING for r in caplog.records)
+        again = _registry().load_hand("mano", surface_points=256)
+    assert hand.backend == again.backend == "mano-builtin"
+    notices = [r for r in caplog.records if "mano-builtin" in r.getMessage()]
+    # a warning the first time a process loads the hand, a debug-level note after that
+    assert [r.levelno for r in notices] == [logging.WARNING, logging.INFO]
 
 
 def test_official_backend_from_env_var_and_folder(synthetic, monkeypatch, caplog):

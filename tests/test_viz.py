@@ -254,17 +254,23 @@ def test_show_two_maps_files_side_by_side(tmp_path, capsys, scene):
     "make_args, message",
     [
         pytest.param(lambda r: [r / "missing.npz"], "does not exist", id="missing"),
-        pytest.param(lambda r: [r / "ball.obj"], "unknown format", id="unknown-format"),
+        pytest.param(lambda r: [r / "ball.obj"], "is a mesh", id="unknown-format"),
         pytest.param(lambda r: [r / "ball.json", r / "ball_maps.npz"], "both are maps files", id="json-pair"),
         pytest.param(lambda r: [r / "ball_maps.npz", "--object", r / "a.obj", "--object", r / "b.obj"],
                      "--object given 2 times", id="objects"),
-        pytest.param(lambda r: [r / "ball.json", "--grasps", "0"], "at least 1", id="grasps"),
     ],
 )
 def test_show_errors(tmp_path, capsys, scene, make_args, message):
     code, paths, err = _show(capsys, *make_args(scene["root"]), "--out", tmp_path)
     assert code == 1 and not paths
     assert err.startswith("cmt show: error:") and message in err
+
+
+def test_show_refuses_a_count_below_one(tmp_path, capsys, scene):
+    with pytest.raises(SystemExit) as exit_:
+        main(["show", str(scene["root"] / "ball.json"), "--grasps", "0", "--out", str(tmp_path)])
+    assert exit_.value.code == 2 and "at least 1" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_show_help_has_an_example(capsys):

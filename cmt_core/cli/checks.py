@@ -200,7 +200,8 @@ class Checker:
             return
         from ..diffusion.checkpoint import resolve_checkpoint
 
-        self.kind(path, flag, ("checkpoint", "folder"), "model checkpoint")
+        if Path(path).exists():
+            self.kind(path, flag, ("checkpoint", "folder"), "model checkpoint")
         resolve_checkpoint(path)  # CheckpointError says what is missing and how to make one
 
     # ------------------------------------------------------------------ sizes

@@ -51,8 +51,11 @@ def check(args) -> None:
 
     from ..errors import CmtError
 
-    for f in [args.file] + ([args.file2] if args.file2 else []):
+    files = [args.file] + ([args.file2] if args.file2 else [])
+    for f in files:
         _kind(Path(f))
+    if len(args.object or ()) > len(files):
+        raise CmtError(f"--object given {len(args.object)} times for {len(files)} file(s)")
     for o in args.object or ():
         if not Path(o).exists():
             raise CmtError(f"--object {o}: no such file")
