@@ -130,6 +130,7 @@ class GraspMetrics:
             d = {
                 "penetration_mm": float(self.penetration_mm[i]),
                 "hand_in_object_mm": float(self.hand_in_object_mm[i]),
+                "max_penetration_mm": float(self.max_penetration_mm[i]),
                 "coverage": float(self.coverage[i]),
             }
             if self.contact_error is not None:

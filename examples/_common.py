@@ -7,6 +7,8 @@ from, printing) out of them, so that each script shows only the transfer itself.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import argparse
 from pathlib import Path
 
@@ -33,7 +35,10 @@ def parser(doc: str, *, target: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto (default cpu)")
     p.add_argument("--points", type=int, metavar="N", help="object points N (default: the model's)")
     p.add_argument("--steps", type=int, default=200, help="grasp recovery steps (default 200)")
-    p.add_argument("--restarts", type=int, default=2, help="grasp recovery restarts per grasp (default 2)")
+    p.add_argument("--restarts", type=int, default=None,
+                   help="grasp recovery restarts per map sample (default: the pipeline's, 3)")
+    p.add_argument("--energy", choices=["physics", "paper"], default="physics",
+                   help="recovery energy (default physics; 'paper': the paper's recovery)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-simulate", dest="simulate", action="store_false", help="skip the simulated lift test")
     p.add_argument("--simulator", metavar="NAME", help="simulator (default: the best available; see `cmt simulators`)")
@@ -53,8 +58,9 @@ def parser(doc: str, *, target: bool = True) -> argparse.ArgumentParser:
 
 def pipeline(args) -> TransferPipeline:
     """The transfer pipeline the options ask for (model loaded on first use)."""
-    config = TransferConfig(num=args.num, num_points=args.points, seed=args.seed)
-    config = config.with_recovery(steps=args.steps, restarts=args.restarts, seed=args.seed)
+    base = TransferConfig.paper() if args.energy == "paper" else TransferConfig()
+    config = replace(base, num=args.num, num_points=args.points, seed=args.seed)
+    config = config.with_recovery(steps=args.steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
     return TransferPipeline(checkpoint=args.checkpoint, device=args.device, config=config)
 
 

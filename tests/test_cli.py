@@ -64,21 +64,23 @@ def test_maps_then_recover_with_another_hand(tmp_path, capsys):
     assert gs.object_path().resolve() == (tmp_path / "can.obj").resolve()
     metrics = gs.grasps[0].metrics
     assert {"penetration_mm", "coverage", "contact_error", "energy", "contact_parts", "contact_mass", "ok"} <= set(metrics)
-    assert metrics["ok"] == (metrics["penetration_mm"] <= 5.0 and metrics["contact_parts"] >= 2)
+    assert metrics["ok"] == (metrics["max_penetration_mm"] <= 5.0 and metrics["contact_parts"] >= 2)
+    assert metrics["max_penetration_mm"] == max(metrics["penetration_mm"], metrics["hand_in_object_mm"])
     assert summary["ok"] == int(metrics["ok"])
     gs.poses(load_registered_hand("inspire"))  # joints by name, within limits
 
 
 @pytest.mark.parametrize("target", ["inspire", "mano"])
 def test_shadowhand_mug_grasps_recovered_by_another_hand_touch_without_penetrating(tmp_path, target):
-    """`cmt maps` on the shipped ShadowHand mug grasps, then `cmt recover --hand H`: the
-    recovered grasps touch the mug where the maps say and penetrate it by at most 2 mm."""
+    """`cmt maps` on the shipped ShadowHand mug grasps, then `cmt recover --hand H --energy
+    paper`: the recovered grasps touch the mug where the maps say and penetrate it by at most
+    2 mm (the paper's energy follows the maps; the physics energy also closes the hand)."""
     templates = Path(__file__).resolve().parents[1] / "cmt_core" / "assets" / "templates"
     maps = tmp_path / "maps.npz"
     assert main(["maps", "--grasps", str(templates / "mug_hold_handle_shadowhand.json"), "--out", str(maps)]) == 0
     out = tmp_path / f"{target}.json"
     assert main(["recover", "--maps", str(maps), "--object", str(templates / "template_mug.ply"),
-                 "--hand", target, "--out", str(out)]) == 0
+                 "--hand", target, "--energy", "paper", "--out", str(out)]) == 0
     gs = load_grasp_file(out)
     source = load_maps(maps)
     hand = load_registered_hand(target)

@@ -130,7 +130,9 @@ def test_evaluate_grasps_gathers_everything(box):
     assert float(m.contact_error[0]) == 0 and float(m.contact_error[1]) > 0.01
     rows = m.to_dicts()
     assert len(rows) == 2
-    assert set(rows[0]) == {"penetration_mm", "hand_in_object_mm", "coverage", "contact_error", "contact_parts"}
+    assert set(rows[0]) == {"penetration_mm", "hand_in_object_mm", "max_penetration_mm", "coverage", "contact_error",
+                            "contact_parts"}
+    assert rows[0]["max_penetration_mm"] == pytest.approx(max(rows[0]["penetration_mm"], rows[0]["hand_in_object_mm"]))
     assert [r["contact_parts"] for r in rows] == [1, 0]
 
 

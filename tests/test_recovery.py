@@ -21,7 +21,10 @@ from cmt_core.testing import load_registered_hand
 from cmt_core.parts import PART_IDS
 
 HANDS = build_registry().hand_names()
-CONFIG = RecoveryConfig(steps=200, restarts=4, seed=0)
+#: the paper's energy: its minimum is the grasp whose maps it is given (the round trips below)
+CONFIG = RecoveryConfig.preset("paper", steps=200, restarts=4, seed=0, select_object_penetration=True)
+#: the default physics energy
+PHYSICS = RecoveryConfig.preset("physics", steps=200, restarts=4, seed=0)
 
 
 @functools.lru_cache(maxsize=None)
@@ -71,20 +74,28 @@ def test_constructive_grasp_touches_without_penetrating(name):
     assert int(touching_tips(hand, maps, state).sum()) >= 2, "at least two fingers touch"
 
 
-@pytest.mark.parametrize("name", HANDS)
-def test_round_trip_from_perturbed_start(name):
-    """maps of a known grasp → recovery from a perturbed start → the same contact."""
+def round_trip(name: str, config: RecoveryConfig):
+    """maps of the known grasp of ``name`` recovered from a perturbed start: (result, the
+    known state, its maps, the recovered state, its maps, metrics against the known maps)."""
     hand = load_registered_hand(name)
     cloud, sdf = can()
     pose, state, maps = known_grasp(name)
     start = perturb(pose, hand, 0.1, 0.005, torch.Generator().manual_seed(1))
     result = recover_from_maps(
-        hand, sdf, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction, config=CONFIG, init_poses=start
+        hand, sdf, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction, config=config, init_poses=start
     )
     with torch.no_grad():
         got_state = hand.forward(result.poses)
         got = maps_from_hand(hand, got_state, cloud.points, cloud.normals)
         metrics = evaluate_grasps(hand, got_state, cloud.points, sdf, contact=got.contact, reference_contact=maps.contact)
+    return result, state, maps, got_state, got, metrics
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_round_trip_from_perturbed_start(name):
+    """maps of a known grasp → recovery (the paper's energy) from a perturbed start → the same contact."""
+    hand = load_registered_hand(name)
+    result, state, maps, got_state, _, metrics = round_trip(name, CONFIG)
     assert float(metrics.contact_error) <= 0.05
     assert float(metrics.max_penetration_mm) <= 2.0
     tips = touching_tips(hand, maps, state)
@@ -93,6 +104,24 @@ def test_round_trip_from_perturbed_start(name):
     assert result.history[-1] < result.history[0], "the energy went down"
     for term in result.terms.values():
         assert torch.isfinite(term).all()
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_physics_round_trip_touches_without_penetrating(name):
+    """maps of a known grasp → physics recovery: within the penetration gate both ways, three
+    or more parts touching, and the hand touches where the maps say (the closure term makes
+    it touch more besides, so the contact error itself is not the measure here)."""
+    hand = load_registered_hand(name)
+    cloud, _ = can()
+    result, _, maps, _, got, metrics = round_trip(name, PHYSICS)
+    assert float(metrics.max_penetration_mm) <= 4.0
+    assert int(metrics.contact_parts) >= 3
+    wanted = cloud.points[maps.contact[0] > 0.5]
+    touched = cloud.points[got.contact[0] > 0.5]
+    gap = torch.cdist(wanted, touched).min(-1).values
+    assert float((gap < 0.01).float().mean()) > 0.8, "most of the maps' contact lies by a touched point"
+    assert result.candidates.shape == (1, PHYSICS.restarts, hand.pose_dim)
+    assert result.history[-1] < result.history[0], "the energy went down"
 
 
 INSPIRE_GAP = pytest.mark.xfail(
@@ -123,7 +152,7 @@ def test_across_hands(target):
         warnings.simplefilter("ignore")  # parts the target hand lacks are reported, then mapped
         result = recover_from_maps(
             hand, sdf, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction,
-            config=RecoveryConfig(restarts=8), init_poses=start,
+            config=RecoveryConfig.preset("paper", restarts=8, select_object_penetration=True), init_poses=start,
         )
     with torch.no_grad():
         st = hand.forward(result.poses)

@@ -298,3 +298,35 @@ def test_maps_keep_one_type_from_sampling_to_the_result(pipe, mugs):
     for name, array in result.maps.items():
         assert np.array_equal(array, getattr(result.target_maps, name).numpy()), name
     assert np.array_equal(result.template_maps["part"], tmaps.part.cpu().numpy())
+
+
+def test_each_grasp_is_the_best_of_its_candidates(tiny_checkpoint, mugs):
+    """K = samples × restarts candidates per returned grasp, ranked by the selection rule; the
+    grasp file records the budget, the chosen candidate's score and how it was recovered."""
+    from cmt_core.recovery.score import candidate_features, selection_score
+
+    template_mesh, target_mesh = mugs
+    cfg = TransferConfig(num_points=N, samples_per_grasp=2).with_recovery(steps=10, restarts=2)
+    assert cfg.candidates_per_grasp == 4
+    pipe = TransferPipeline(checkpoint=tiny_checkpoint, config=cfg)
+    result = pipe.run(template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, template_object=template_mesh, num=3,
+                      align="none")
+    assert result.poses.shape[0] == 3
+    assert result.settings["candidates_per_grasp"] == 4 and result.settings["selection"] == "physics"
+    for row in result.metrics:
+        assert row["candidates"] == 4 and row["init"] in ("part_centres", "contact", "given")
+        assert isinstance(row["contact_only"], bool) and np.isfinite(row["selection_score"])
+        assert row["ok"] == (row["max_penetration_mm"] <= cfg.max_penetration_mm and row["contact_parts"] >= 2)
+    # the chosen pose scores no worse than the best-by-energy restart would
+    target = pipe.load_object(target_mesh)
+    sdf = target.sdf("grid", resolution=cfg.sdf_resolution)
+    feats = candidate_features(result.hand, result.poses, target.points, target.normals, sdf)
+    energy = torch.tensor([row["energy"] for row in result.metrics])
+    assert torch.allclose(selection_score(feats, energy), torch.tensor([r["selection_score"] for r in result.metrics]),
+                          rtol=1e-4, atol=1e-4)
+    paper = TransferConfig.paper(num_points=N)
+    assert paper.candidates_per_grasp == 2 and paper.selection == "energy" and paper.recovery.energy == "paper"
+    with pytest.raises(ValueError, match="samples_per_grasp"):
+        TransferConfig(samples_per_grasp=0)
+    with pytest.raises(ValueError, match="selection"):
+        TransferConfig(selection="luck")

@@ -40,7 +40,11 @@ class BenchContext:
         self._hands: dict = {}
         self._pipes: dict = {}
         self._clouds: dict = {}
-        self.recovery_config = RecoveryConfig(steps=profile.transfer.recovery_steps, restarts=profile.transfer.recovery_restarts)
+        t = profile.transfer
+        self.recovery_config = RecoveryConfig.preset("physics", steps=t.recovery_steps, restarts=t.recovery_restarts)
+        #: the deterministic maps of the nearest-neighbour copy get the whole budget as restarts
+        self.copy_recovery_config = RecoveryConfig.preset("physics", steps=t.recovery_steps,
+                                                          restarts=t.candidates_per_grasp)
         spec, note = registry.choose_simulator(opts.simulator)
         self.simulator_name = spec.name
         self.simulator_note = note
@@ -75,7 +79,10 @@ class BenchContext:
         if key not in self._pipes:
             t = self.profile.transfer
             cfg = TransferConfig(num_points=t.num_points, steps=t.sampler_steps, recovery=self.recovery_config,
+                                 samples_per_grasp=t.samples_per_grasp,
                                  use_filter=True if ablation is None else ablation.use_filter)
+            if ablation is not None and ablation.recovery == "paper":
+                cfg = TransferConfig.paper(num_points=t.num_points, steps=t.sampler_steps)
             pipe = TransferPipeline(checkpoint=self.checkpoint_for(ablation), registry=self.registry,
                                     device=self.profile.device, config=cfg)
             pipe._hands = self._hands  # share loaded hands

@@ -1,17 +1,22 @@
 """The compared methods: each turns one benchmark cell into B grasps of the cell's hand.
 
+Every method gets one selection budget: K candidates per returned grasp (the profile's
+``transfer.candidates_per_grasp``), ranked by one rule
+(:func:`cmt_core.recovery.score.selection_score`: candidates within the penetration gate
+first, then by the method's own energy); no simulator takes part in the selection.
+
 * ``analytical``: cmt's DexGraspNet-style synthesiser (:mod:`cmt_core.synthesis`) run
   directly on the target, with the task's parts when the object has part labels (generated
-  objects) and task-free otherwise (real scans). One round of ``restarts`` optimisations;
-  the B grasps of lowest energy are kept, those passing the geometric filters first (the
+  objects) and task-free otherwise (real scans). One round of K × B optimisations; the B
+  best by the rule are kept, those passing the synthesiser's geometric filters first (the
   paper: "the five grasps with the lowest analytical energy"; no simulator selection).
 * ``nn_transfer``: a Tink-like, learning-free transfer: both objects are centred, scaled
   per axis to the target's bounding box and rigidly aligned by ICP; every target point
   copies the contact, part and direction maps of its nearest aligned template point
   (directions carried by the alignment's linear map); then the same robust filter and
-  recovery as Ours.
+  recovery as Ours, with K restarts of its one (deterministic) copy.
 * ``ours_contact`` (Ours-Contact): the model samples the contact map only
-  (``stop_after="contact"``); recovery from the contact map alone.
+  (``stop_after="contact"``), samples × restarts candidates; recovery from the contact map alone.
 * ``ours`` (Ours): the full pipeline (:class:`~cmt_core.transfer.TransferPipeline`):
   contact → part → direction, robust filter, recovery.
 * ablations (paper Table 3): ``ours`` with a retrained checkpoint (:data:`ABLATIONS`), or,
@@ -46,6 +51,7 @@ class Ablation:
     switches: dict  #: the model switches of its config (empty: no retraining)
     use_filter: bool = True
     config: str | None = None  #: its training config, when not configs/ablation_<name>.toml
+    recovery: str = "physics"  #: the pipeline's recovery ("paper": its energy, 1 sample, 2 restarts)
 
     @property
     def needs_training(self) -> bool:
@@ -71,6 +77,7 @@ ABLATIONS: tuple[Ablation, ...] = (
     Ablation("cascade_unified", "w/o cascade-II (unified)", {"cascade": "unified"}),
     Ablation("no_text", "w/o task text", {"use_text": False}),
     Ablation("no_filter", "w/o robust filter", {}, use_filter=False),
+    Ablation("paper_recovery", "paper's recovery (energy, 1 sample x 2 restarts)", {}, recovery="paper"),
 )
 ABLATION_NAMES = tuple(a.name for a in ABLATIONS)
 
@@ -107,12 +114,15 @@ def _template(ctx, cell):
     return gs
 
 
-def _recover(ctx, hand, cloud, maps, *, use_filter=True):
-    """Grasps of ``hand`` from ``maps`` (an :class:`~cmt_core.maps.ObjectMaps`) on ``cloud``."""
+def _recover(ctx, hand, cloud, maps, grasps: int, samples: int, config, *, use_filter=True):
+    """``grasps`` grasps of ``hand`` from ``maps`` (an :class:`~cmt_core.maps.ObjectMaps` of
+    ``grasps × samples`` rows) on ``cloud``: the best of samples × restarts candidates each."""
     from ..recovery.from_maps import recover_from_maps
+    from ..transfer.selection import select_candidates
 
-    return recover_from_maps(hand, cloud.sdf("grid"), cloud.points, cloud.normals, maps,
-                             config=ctx.recovery_config, use_filter=use_filter)
+    sdf = cloud.sdf("grid")
+    rec = recover_from_maps(hand, sdf, cloud.points, cloud.normals, maps, config=config, use_filter=use_filter)
+    return select_candidates(hand, rec, cloud.points, cloud.normals, sdf, grasps, samples)
 
 
 def align_clouds(src: np.ndarray, dst: np.ndarray, iterations: int = 15) -> tuple[np.ndarray, np.ndarray]:
@@ -145,6 +155,14 @@ def align_clouds(src: np.ndarray, dst: np.ndarray, iterations: int = 15) -> tupl
     return L, c_d - L @ c_s
 
 
+def _rank(hand, poses: Tensor, cloud, energy: Tensor) -> Tensor:
+    """(B,) the shared selection rule's score of poses on ``cloud`` given their own energy."""
+    from ..recovery.score import candidate_features, selection_score
+
+    feats = candidate_features(hand, poses.detach(), cloud.points, cloud.normals, cloud.sdf("grid"))
+    return selection_score(feats, energy.to(feats.closure.dtype))
+
+
 def _warm_text(model, text: str) -> None:
     """Load the (lazy) text encoder outside the timed region."""
     if model.config.ablation.use_text:
@@ -168,12 +186,13 @@ def run_analytical(ctx, cell) -> MethodOutput:
                                                n=cfg.region_points, seed=0)
     synth = GraspSynthesis(hand, cloud, region, replace(cfg, progress=False), simulator=None)
     g = torch.Generator().manual_seed(ctx.seed(cell))
-    restarts = max(cfg.restarts, cell.grasps)
+    restarts = cell.grasps * ctx.profile.transfer.candidates_per_grasp  # the shared budget
     poses0 = synth.initial_poses(restarts, g)
     contacts0 = initial_contacts(hand, synth.candidates, restarts, cfg.contacts, g)
     poses, contacts = synth.optimise(poses0, contacts0, cfg.steps, g, desc="analytical")
     metrics, reasons = synth.evaluate(poses, contacts)
-    order = sorted(range(restarts), key=lambda i: (reasons[i] is not None, metrics[i]["energy_total"]))[: cell.grasps]
+    score = _rank(hand, poses, cloud, torch.tensor([m["energy_total"] for m in metrics], dtype=torch.float64))
+    order = sorted(range(restarts), key=lambda i: (reasons[i] is not None, float(score[i])))[: cell.grasps]
     secs = time.perf_counter() - t0
     passed = sum(1 for i in order if reasons[i] is None)
     return MethodOutput(poses[order].detach(), secs, {"passed_filters": passed, "restarts": restarts,
@@ -204,8 +223,8 @@ def run_nn_transfer(ctx, cell) -> MethodOutput:
     part = tm.part[rows][:, nn].long()
     d = tm.direction[rows][:, nn].double() @ torch.as_tensor(L).T
     direction = torch.nn.functional.normalize(d, dim=-1).float()
-    rec = _recover(ctx, hand, target, ObjectMaps(contact, part, direction))
-    return MethodOutput(rec.poses.detach(), time.perf_counter() - t0, {"template_grasps": k})
+    chosen = _recover(ctx, hand, target, ObjectMaps(contact, part, direction), cell.grasps, 1, ctx.copy_recovery_config)
+    return MethodOutput(chosen.poses.detach(), time.perf_counter() - t0, {"template_grasps": k})
 
 
 def run_ours_contact(ctx, cell) -> MethodOutput:
@@ -221,7 +240,8 @@ def run_ours_contact(ctx, cell) -> MethodOutput:
     tcloud = pipe.load_object(cell.template_object, what="template")
     tmaps = pipe.template_maps(gs, tcloud)
     k = tmaps.batch_size
-    idx = torch.arange(cell.grasps) % k
+    per = ctx.profile.transfer.samples_per_grasp
+    idx = (torch.arange(cell.grasps * per) // per) % k
     text = model.encode_text([cell.task_text]) if model.config.ablation.use_text else None
     gen = torch.Generator(device=pipe.device).manual_seed(ctx.seed(cell))
     b = idx.numel()
@@ -232,8 +252,9 @@ def run_ours_contact(ctx, cell) -> MethodOutput:
             target.points.float().to(pipe.device)[None].expand(b, -1, -1), text_embedding=text, sampler=pipe.config.sampler,
             steps=pipe.config.steps, generator=gen, stop_after="contact",
         )
-    rec = _recover(ctx, hand, target, ObjectMaps(got["contact"].cpu()))  # contact only
-    return MethodOutput(rec.poses.detach().cpu(), time.perf_counter() - t0, {"template_grasps": k})
+    chosen = _recover(ctx, hand, target, ObjectMaps(got["contact"].cpu()), cell.grasps, per,  # contact only
+                      ctx.recovery_config)
+    return MethodOutput(chosen.poses.detach().cpu(), time.perf_counter() - t0, {"template_grasps": k})
 
 
 def run_ours(ctx, cell) -> MethodOutput:

@@ -51,8 +51,14 @@ class TransferSettings:
 
     sampler_steps: int | None = None  #: DDIM steps (None: the sampler's default, 50)
     recovery_steps: int = 200  #: paper: ~200
-    recovery_restarts: int = 2  #: the pipeline's default
+    recovery_restarts: int = 3  #: the pipeline's default (restarts per map sample)
+    samples_per_grasp: int = 2  #: the pipeline's default (map samples per returned grasp)
     num_points: int | None = None  #: points the model sees (None: the model's own)
+
+    @property
+    def candidates_per_grasp(self) -> int:
+        """K, the selection budget every method gets: candidates per returned grasp."""
+        return self.recovery_restarts * self.samples_per_grasp
 
 
 @dataclass(frozen=True)
@@ -122,7 +128,7 @@ PROFILES: dict[str, BenchProfile] = {
         lift_trials=3, protocols=("lift", "six_directions"),
         data=_data("quick", _QUICK_SEEN + _QUICK_UNSEEN, 1, 1, 2, 1024, _QUICK_SYNTH, 60, 2),
         analytical=SynthesisConfig(steps=150, restarts=8, max_rounds=1, trials=3),
-        transfer=TransferSettings(recovery_steps=200, recovery_restarts=2),
+        transfer=TransferSettings(recovery_steps=200),
         eval_points=1024, budget_s=900.0,
     ),
     # the largest run that fits two CPU cores in about an hour (two shards): 24 grasps per
@@ -134,7 +140,7 @@ PROFILES: dict[str, BenchProfile] = {
         data=_data("cpu", _QUICK_SEEN + ("mug",) + _QUICK_UNSEEN, 2, 1, 3, 1024,
                    SynthesisConfig(steps=200, restarts=32, max_rounds=3, trials=3), 100, 6),
         analytical=SynthesisConfig(steps=150, restarts=8, max_rounds=1, trials=3),
-        transfer=TransferSettings(recovery_steps=200, recovery_restarts=2),
+        transfer=TransferSettings(recovery_steps=200),
         eval_points=1024, budget_s=2 * 3600.0,
     ),
     # a workstation afternoon (~4 h on 8 cores, sharded): 10 categories, all three hands

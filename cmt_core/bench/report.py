@@ -160,6 +160,11 @@ def write_report(out: Path, profile, opts, records: Sequence[dict], cells, *, si
         f"instances from seed {profile.first_target_seed}; data simulator geometry)",
         f"- sizes: {len(profile.seen)} seen + {len(profile.unseen)} unseen categories, {profile.tasks} task(s), "
         f"{profile.targets} target(s) each, {profile.grasps} grasps per cell; budget {profile.budget_s / 60:.0f} min",
+        f"- selection: every method returns the best of {profile.transfer.candidates_per_grasp} candidates per grasp "
+        f"({profile.transfer.samples_per_grasp} map samples x {profile.transfer.recovery_restarts} restarts for the "
+        f"model; {profile.transfer.candidates_per_grasp} restarts of the one copied map for NN transfer; "
+        f"{profile.transfer.candidates_per_grasp} optimisations per grasp for analytical synthesis), ranked by one "
+        "rule: within the penetration gate (4 mm) first, then the method's own energy; no simulator selects",
         f"- time: {compute / 60:.1f} min of cell compute in the records; runs: "
         + ("; ".join(f"shard {r['shard']}: ran {r['ran']} of its {r['cells']} cells in {r['wall_seconds'] / 60:.1f} min" for r in runs) or "none"),
         "",

@@ -28,6 +28,8 @@ def register(sub) -> None:
     p.add_argument("--scale", type=positive, default=1.0, help="scale applied to the object (0.001 for millimetres)")
     p.add_argument("--steps", type=count(1), default=200, help="optimisation steps (default 200)")
     p.add_argument("--restarts", type=count(1), default=8, help="restarts per grasp (default 8)")
+    p.add_argument("--energy", choices=["physics", "paper"], default="physics",
+                   help="recovery energy: 'physics' (default) or 'paper' (the paper's energy, restarts chosen by energy)")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu")
@@ -85,13 +87,18 @@ def run(args) -> int:
     num = args.num or rows
     given = given[torch.arange(num) % rows]
     contact = given.contact
-    config = RecoveryConfig(steps=args.steps, restarts=args.restarts, seed=args.seed, progress=not args.no_progress)
+    config = RecoveryConfig.preset(args.energy, steps=args.steps, restarts=args.restarts, seed=args.seed,
+                                   progress=not args.no_progress)
     sdf = cloud.sdf("grid")
     result = recover_from_maps(
         hand, sdf, torch.as_tensor(pts), torch.as_tensor(nrm), given, config=config, use_filter=not args.no_filter,
     )
+    from ..transfer.selection import select_candidates
+
+    chosen = select_candidates(hand, result, torch.as_tensor(pts), torch.as_tensor(nrm), sdf, num, 1,
+                               rule="physics" if args.energy == "physics" else "energy")
     with torch.no_grad():
-        state = hand.forward(result.poses)
+        state = hand.forward(chosen.poses)
         got = maps_from_hand(hand, state, torch.as_tensor(pts), torch.as_tensor(nrm))
         metrics = evaluate_grasps(
             hand, state, torch.as_tensor(pts), sdf, contact=got.contact, reference_contact=contact.to(got.contact)
@@ -100,11 +107,11 @@ def run(args) -> int:
     rows_metrics = metrics.to_dicts()
     mass = contact.mean(1)
     for i, m in enumerate(rows_metrics):
-        m["energy"] = float(result.energy[i])
+        m.update(chosen.info[i])
         m["contact_mass"] = float(mass[i])
-        m["ok"] = grasp_ok(m["penetration_mm"], m.get("contact_parts"))
+        m["ok"] = grasp_ok(m["max_penetration_mm"], m.get("contact_parts"))
     out = Path(args.out)
-    gs = GraspSet.from_poses(hand, result.poses, object_scale=args.scale, metrics=rows_metrics)
+    gs = GraspSet.from_poses(hand, chosen.poses, object_scale=args.scale, metrics=rows_metrics)
     gs.set_object(args.object, out)
     gs.extra["source_maps"] = str(args.maps)
     save_grasp_file(gs, out)

@@ -46,7 +46,16 @@ def register(sub) -> None:
     p.add_argument("--sampler-steps", type=count(1), metavar="S", help="denoising steps (default: 50 for ddim, T for ddpm)")
     p.add_argument("--points", type=count(MIN_POINTS), metavar="N", help="object points (default: the model's)")
     p.add_argument("--steps", type=count(1), default=200, help="recovery steps (default 200)")
-    p.add_argument("--restarts", type=count(1), default=2, help="recovery restarts per grasp (default 2)")
+    p.add_argument("--restarts", type=count(1), default=None,
+                   help="recovery restarts per map sample (default 3; 2 with --energy paper)")
+    p.add_argument("--samples", type=count(1), default=None, metavar="S",
+                   help="map samples per returned grasp (default 2; 1 with --energy paper): each grasp is the best "
+                        "of S x restarts candidates")
+    p.add_argument("--energy", choices=["physics", "paper"], default="physics",
+                   help="recovery energy: 'physics' (default: adds object-in-hand penetration, self-penetration and "
+                        "closure) or 'paper' (the paper's energy, one sample, restarts chosen by energy)")
+    p.add_argument("--selection", choices=["physics", "energy"], default=None,
+                   help="how candidates are ranked: 'physics' (penetration gate, then energy; default) or 'energy'")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--simulate", action="store_true", help="evaluate the grasps in the default simulator")
     p.add_argument("--simulator", metavar="NAME", help="simulator for --simulate (default: best available)")
@@ -99,6 +108,8 @@ def _outputs(args):
 
 
 def run(args) -> int:
+    from dataclasses import replace
+
     import torch
 
     from ..transfer import TransferConfig, TransferPipeline
@@ -106,10 +117,12 @@ def run(args) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     try:
-        config = TransferConfig(
-            num=args.num, sampler=args.sampler, steps=args.sampler_steps, num_points=args.points,
+        base = TransferConfig.paper() if args.energy == "paper" else TransferConfig()
+        config = replace(
+            base, num=args.num, sampler=args.sampler, steps=args.sampler_steps, num_points=args.points,
             use_filter=not args.no_filter, seed=args.seed,
-        ).with_recovery(steps=args.steps, restarts=args.restarts, seed=args.seed)
+            samples_per_grasp=args.samples or base.samples_per_grasp, selection=args.selection or base.selection,
+        ).with_recovery(steps=args.steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
     except ValueError as exc:
         raise CmtError(str(exc)) from exc
     align = args.align

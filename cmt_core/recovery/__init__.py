@@ -1,4 +1,4 @@
-"""Grasp recovery from maps (DESIGN.md §6) and a constructive grasp for any hand."""
+"""Grasp recovery from maps (docs/recovery.md) and a constructive grasp for any hand."""
 
 from .config import EnergyWeights, RecoveryConfig
 from .constructive import close_fingers, constructive_grasp, place_palm

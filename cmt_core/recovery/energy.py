@@ -13,6 +13,21 @@ E = λ_cont·E_cont + λ_dir·E_dir + λ_h·(λ_pen·E_pen + λ_q·E_q + λ_dis�
   hand as the closest surface point of each part that should touch (fixed keypoints on a
   large part such as a palm need not touch, and the maps say which parts must).
 
+The ``"physics"`` energy (:mod:`cmt_core.recovery.config`) adds what the simulator judges:
+
+- E_open = Σ_o ReLU(−φ(o)) in cm over the object's points o, φ the hand's own signed
+  distance (its collision primitives): the object inside the hand, which the simulator's
+  penetration gate reads beside E_pen's hand inside the object (a thin handle passes
+  between hand samples into a finger without E_pen seeing it);
+- E_spen = Σ ReLU(−d) in cm over hand points inside links they are not adjacent to
+  (:mod:`cmt_core.synthesis.self_collision`);
+- E_close = Σ_j ReLU(min_{h ∈ part j} ς(h) − margin) in cm over the *closure parts*
+  (every part of the hand, or its fingertips, thumb and palm), whatever the part map says:
+  a hand holds an object when opposing parts press on it, and a map that names one or two
+  parts would otherwise close nothing. A grasp whose filter validates fewer than
+  ``min_valid_parts`` part centres is recovered from its contact map and E_close alone
+  (no part or direction term): its part map is not trusted.
+
 The three object-side terms are evaluated by :mod:`cmt_core.recovery.terms`, which computes
 each value with its gradient in closed form (on two CPU threads, the backward passes of a
 200-step recovery of 64 ShadowHand poses took 1.0 s instead of 1.7 s with autograd).
@@ -32,7 +47,7 @@ from ..maps.clustered_search import ClusteredNearest, clustered_search_for
 from ..maps.contact import CONTACT_GAMMA, CONTACT_SIGMA
 from .config import EnergyWeights
 from .sdf_culling import CulledHandSDF
-from .targets import RecoveryTargets
+from .targets import RecoveryTargets, part_fallback_table
 from .terms import ContactTerm, DirectionTerm, HandDepthTerms
 
 CM = 100.0  #: metres → centimetres inside the energy
@@ -51,9 +66,18 @@ class EnergyTerms:
     penetration: Tensor
     joint_limits: Tensor
     distance: Tensor
+    object_penetration: Tensor
+    self_penetration: Tensor
+    closure: Tensor
 
     def as_dict(self) -> dict[str, Tensor]:
-        return {k: getattr(self, k) for k in ("total", "contact", "direction", "penetration", "joint_limits", "distance")}
+        return {k: getattr(self, k) for k in TERM_NAMES}
+
+
+TERM_NAMES = ("total", "contact", "direction", "penetration", "joint_limits", "distance", "object_penetration",
+              "self_penetration", "closure")
+#: the closure parts of ``closure_parts="distal"``: palm and the five distal phalanges
+DISTAL_PARTS = (0, 3, 6, 9, 12, 15)
 
 
 _SEARCHES: "weakref.WeakKeyDictionary[HandModel, ClusteredNearest]" = weakref.WeakKeyDictionary()
@@ -75,6 +99,8 @@ class RecoveryEnergy:
     ``point_index``: (B, S) indices of the object points to evaluate each step.
     ``cull_sdf``: skip the SDF at hand points that provably stay outside the object (same
     energy and gradient, see :mod:`cmt_core.recovery.sdf_culling`).
+    ``contact_only``: (B,) bool, rows recovered without their part and direction maps.
+    ``object_points``: (M, 3) object points for E_open (default: every target point).
     """
 
     def __init__(
@@ -86,6 +112,12 @@ class RecoveryEnergy:
         point_index: Tensor,
         contact_threshold: float = 0.5,
         cull_sdf: bool = False,
+        *,
+        contact_only: Tensor | None = None,
+        closure_margin: float = 0.003,
+        closure_parts: str = "all",
+        active_pairs: int = 96,
+        object_points: Tensor | None = None,
     ):
         self.hand = hand
         self.sdf = object_sdf
@@ -102,14 +134,46 @@ class RecoveryEnergy:
         in_contact = self.contact > contact_threshold
         if self.part is not None:
             reliable = reliable & (self.part >= 0)
-        self.dir_weight = self.contact * reliable.to(self.contact.dtype)
+        b = self.contact.shape[0]
+        self.contact_only = (torch.zeros(b, dtype=torch.bool, device=self.contact.device) if contact_only is None
+                             else contact_only.to(self.contact.device))
+        uses_parts = (~self.contact_only).to(self.contact.dtype)[:, None]
+        self.dir_weight = self.contact * reliable.to(self.contact.dtype) * uses_parts
         self._active_parts(in_contact & reliable)
+        self.part_active = self.part_active & ~self.contact_only[:, None]
+        self.closure_margin = float(closure_margin)
+        self.closure_active = self._closure_parts(closure_parts, b) if weights.closure > 0 else torch.zeros_like(
+            self.part_active)
         # fixed for all steps: which part centre each point looks at, active parts as weights
         self._centre_index = None if self.part is None else self.part.clamp_min(0)[..., None].expand(-1, -1, 3)
         self._active_weight = self.part_active.to(self.contact.dtype)
+        self._closure_weight = self.closure_active.to(self.contact.dtype)
         self.hand_sdf = CulledHandSDF(
-            object_sdf, hand.surface_parts.to(self.part_active.device), self.part_active, cull_sdf
+            object_sdf, hand.surface_parts.to(self.part_active.device), self.part_active | self.closure_active, cull_sdf
         )
+        self.object_in_hand = None
+        self.self_collision = None
+        if weights.object_penetration > 0 or weights.self_penetration > 0:
+            from ..synthesis.self_collision import ObjectInHand, self_collision_for
+
+            if weights.object_penetration > 0:
+                pts = targets.points[0] if object_points is None else object_points
+                self.object_in_hand = ObjectInHand(hand, pts.to(hand.device, hand.dtype), active=active_pairs)
+            if weights.self_penetration > 0:
+                self.self_collision = self_collision_for(hand, active=active_pairs)
+
+    def _closure_parts(self, which: str, b: int) -> Tensor:
+        """(B, J) bool: the parts E_close pulls (parts the hand lacks map to the nearest it has)."""
+        mask = self.hand.part_mask.to(self.contact.device)
+        if which == "all":
+            chosen = mask.clone()
+        else:
+            table = part_fallback_table(mask)
+            chosen = torch.zeros_like(mask)
+            for j in DISTAL_PARTS:
+                if int(table[j]) >= 0:
+                    chosen[int(table[j])] = True
+        return chosen[None].expand(b, -1)
 
     def _active_parts(self, usable: Tensor) -> None:
         """Which hand parts the distance term pulls onto the object: (B, J) bool.
@@ -152,6 +216,22 @@ class RecoveryEnergy:
         e_pen, e_dis = HandDepthTerms.apply(
             sd_hand, hand.surface_parts, self._active_weight.to(sd_hand.dtype), PART_MARGIN, CM, NUM_PARTS
         )
+        zero = torch.zeros_like(e_pen)
+        e_close = zero
+        if w.closure > 0:
+            _, e_close = HandDepthTerms.apply(
+                sd_hand, hand.surface_parts, self._closure_weight.to(sd_hand.dtype), self.closure_margin, CM, NUM_PARTS
+            )
+        e_open = zero
+        if self.object_in_hand is not None:
+            if refresh:
+                self.object_in_hand.refresh(state)
+            e_open = self.object_in_hand(state) * CM
+        e_spen = zero
+        if self.self_collision is not None:
+            if refresh:
+                self.self_collision.refresh(state)
+            e_spen = self.self_collision(state) * CM
 
         lo, hi = hand.joint_limits
         q = hand.split_pose(pose, "6d")[2]
@@ -159,5 +239,6 @@ class RecoveryEnergy:
 
         total = w.contact * e_cont + w.direction * e_dir + w.hand * (
             w.penetration * e_pen + w.joint_limits * e_q + w.distance * e_dis
+            + w.object_penetration * e_open + w.self_penetration * e_spen + w.closure * e_close
         )
-        return EnergyTerms(total, e_cont, e_dir, e_pen, e_q, e_dis), state
+        return EnergyTerms(total, e_cont, e_dir, e_pen, e_q, e_dis, e_open, e_spen, e_close), state

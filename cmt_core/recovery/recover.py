@@ -1,4 +1,4 @@
-"""GraspRecovery: poses of any hand from contact / part / direction maps (DESIGN.md §6).
+"""GraspRecovery: poses of any hand from contact / part / direction maps (docs/recovery.md).
 
 >>> recovery = GraspRecovery(hand, RecoveryConfig())            # doctest: +SKIP
 >>> result = recovery.recover(targets, object_sdf)               # doctest: +SKIP
@@ -22,15 +22,33 @@ from .init import approach_init, fit_part_centres, kabsch_init, perturb, pose_ad
 from .targets import RecoveryTargets, describe_missing, remap_parts
 
 
+#: how a restart was started: a rigid fit of the hand's part centres to the filter's
+#: estimates, a palm approach of the contact region, or a pose the caller gave
+INIT_KINDS = ("part_centres", "contact", "given")
+
+
 @dataclass
 class RecoveryResult:
-    """Best pose per requested grasp, with its energy terms."""
+    """Best pose per requested grasp, with its energy terms, and every restart's pose."""
 
     poses: Tensor  #: (B, 9 + D)
     energy: Tensor  #: (B,) total energy of the chosen restart
     terms: dict[str, Tensor]  #: each term (B,)
     all_energy: Tensor  #: (B, R) final energy of every restart
     history: Tensor  #: (steps,) mean total energy per step (for plots and checks)
+    candidates: Tensor | None = None  #: (B, R, 9 + D) the final pose of every restart
+    #: (B, R) int64 index into :data:`INIT_KINDS`: how each restart started
+    candidate_init: Tensor | None = None
+    #: (B,) bool: recovered from contact and closure alone (too few valid part centres)
+    contact_only: Tensor | None = None
+    chosen: Tensor | None = None  #: (B,) int64, the restart kept in ``poses``
+
+    def init_kinds(self) -> list[str]:
+        """How the kept restart of each grasp was started (an :data:`INIT_KINDS` name)."""
+        if self.candidate_init is None or self.chosen is None:
+            return ["unknown"] * self.poses.shape[0]
+        picked = self.candidate_init.gather(1, self.chosen[:, None])[:, 0]
+        return [INIT_KINDS[int(k)] for k in picked]
 
 
 def _select_points(contact: Tensor, count: int, generator: torch.Generator) -> Tensor:
@@ -67,26 +85,52 @@ class GraspRecovery:
             targets.points, targets.normals, targets.contact, part, targets.direction, targets.reliable, centres, valid
         )
 
-    def initial_poses(self, targets: RecoveryTargets, init_poses: Tensor | None, generator: torch.Generator) -> Tensor:
-        """(B·R, 9 + D): restart r of grasp b at row b·R + r."""
+    def contact_only(self, targets: RecoveryTargets) -> Tensor:
+        """(B,) bool: the grasps recovered without their part and direction maps.
+
+        A grasp whose robust filter validated fewer than ``min_valid_parts`` part centres
+        (three are the fewest a rigid fit of the hand can use) is recovered from its contact
+        map and the closure term, from palm approaches of its contact region."""
+        b = targets.batch_size
+        if targets.part is None or targets.part_valid is None or self.config.min_valid_parts <= 0:
+            return torch.zeros(b, dtype=torch.bool, device=self.hand.device)
+        valid = (targets.part_valid & self.hand.part_mask[None]).sum(-1)
+        return (valid < self.config.min_valid_parts).to(self.hand.device)
+
+    def initial_poses(
+        self, targets: RecoveryTargets, init_poses: Tensor | None, generator: torch.Generator,
+        contact_only: Tensor | None = None,
+    ) -> tuple[Tensor, Tensor]:
+        """(B·R, 9 + D) starts, restart r of grasp b at row b·R + r, and (B·R,) their
+        :data:`INIT_KINDS` index.
+
+        Half the restarts of a grasp with enough valid part centres start from the rigid fit
+        of the open hand's part centres; the others (every restart of a contact-only grasp)
+        approach the contact region palm first, at evenly spread roll angles."""
         cfg, hand = self.config, self.hand
         b, r = targets.batch_size, cfg.restarts
         rolls = roll_angles(r, hand.dtype).to(hand.device).repeat(b)
         rep = targets.repeat(r)
         poses = approach_init(hand, rep.points, rep.normals, rep.contact, rolls, cfg.init_standoff, cfg.contact_threshold)
+        kind = torch.full((b * r,), INIT_KINDS.index("contact"), dtype=torch.long, device=hand.device)
         slot = torch.arange(b * r, device=hand.device) % r
         if targets.part_centres is not None and targets.part_valid is not None:
             kab, ok = kabsch_init(hand, rep.part_centres, rep.part_valid, cfg.init_standoff)
             use = ok & (slot % 2 == 0)  # half the restarts start from the part-centre fit
+            if contact_only is not None:
+                use = use & ~contact_only.repeat_interleave(r)
             poses = torch.where(use[:, None], kab, poses)
+            kind = torch.where(use, INIT_KINDS.index("part_centres"), kind)
         noisy = perturb(poses, hand, cfg.init_rotation_noise, cfg.init_translation_noise, generator)
         poses = torch.where((slot == 0)[:, None], poses, noisy)
         if init_poses is not None:
             # a given start (a template's pose, say) is used as it is, for restart 1 and
             # every fourth after it
             init = init_poses.to(hand.device, hand.dtype).repeat_interleave(r, dim=0)
-            poses = torch.where((slot % 4 == 1)[:, None], init, poses)
-        return poses
+            given = slot % 4 == 1
+            poses = torch.where(given[:, None], init, poses)
+            kind = torch.where(given, INIT_KINDS.index("given"), kind)
+        return poses, kind
 
     def recover(
         self,
@@ -105,12 +149,20 @@ class GraspRecovery:
         g = torch.Generator().manual_seed(cfg.seed)
         targets = self.prepare_targets(targets)
         b, r = targets.batch_size, cfg.restarts
-        start = self.initial_poses(targets, init_poses, g).detach()
+        contact_only = self.contact_only(targets)
+        start, start_kind = self.initial_poses(targets, init_poses, g, contact_only)
+        start = start.detach()
         rep = targets.repeat(r)
+        rep_contact_only = contact_only.repeat_interleave(r)
         if cfg.centre_fit_steps > 0 and rep.part_centres is not None and rep.part_valid is not None:
-            start = fit_part_centres(hand, start, rep.part_centres, rep.part_valid, cfg.centre_fit_steps)
+            valid = rep.part_valid & ~rep_contact_only[:, None]
+            start = fit_part_centres(hand, start, rep.part_centres, valid, cfg.centre_fit_steps)
         index = _select_points(rep.contact, cfg.contact_points, g)
-        energy = RecoveryEnergy(hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold, cfg.cull_sdf)
+        energy = RecoveryEnergy(
+            hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold, cfg.cull_sdf,
+            contact_only=rep_contact_only, closure_margin=cfg.closure_margin, closure_parts=cfg.closure_parts,
+            active_pairs=cfg.active_pairs,
+        )
 
         trans, rot, joints = (x.clone().requires_grad_(True) for x in hand.split_pose(start, "6d"))
         opt = pose_adam(
@@ -166,10 +218,15 @@ class GraspRecovery:
             chosen = final[rows]
             # re-orthonormalise the rotation part so files hold a clean rotation
             chosen = hand.make_pose(*hand.split_pose(chosen))
+            every = hand.make_pose(*hand.split_pose(final)).reshape(b, r, -1)
         return RecoveryResult(
             poses=chosen.detach(),
             energy=total.gather(1, best[:, None])[:, 0],
             terms={k: v.reshape(b, r).gather(1, best[:, None])[:, 0] for k, v in {**terms.as_dict(), **extra}.items()},
             all_energy=total,
             history=history,
+            candidates=every.detach(),
+            candidate_init=start_kind.reshape(b, r),
+            contact_only=contact_only,
+            chosen=best,
         )

@@ -13,11 +13,11 @@ from ..robust_filter import FilterConfig
 #: neighbourhoods are empty and the maps meaningless
 MIN_TARGET_POINTS = 256
 
-#: recovery settings of the pipeline: fewer restarts than :class:`RecoveryConfig`'s default
-#: (8), because the transferred maps already fix where each part goes. Measured on 16
-#: ShadowHand demo grasps (one thread): 2 restarts 1.18 s per grasp, mean energy 0.908;
-#: 4 restarts 1.89 s, 0.889 (``benchmarks/bench_transfer.py``, figures in the README)
-PIPELINE_RECOVERY = RecoveryConfig(steps=200, restarts=2)
+#: recovery settings of the pipeline: the physics energy, a few restarts per map sample
+PIPELINE_RECOVERY = RecoveryConfig.preset("physics", steps=200, restarts=3)
+#: the paper's recovery: its energy, two restarts of one map sample chosen by energy
+PAPER_RECOVERY = RecoveryConfig.preset("paper", steps=200, restarts=2)
+SELECTION_RULES = ("physics", "energy")
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,12 @@ class TransferConfig:
     """
 
     num: int = 8  #: grasps to produce
+    #: map samples drawn per returned grasp; with ``recovery.restarts`` restarts each, a
+    #: returned grasp is the best of samples × restarts candidates by ``selection``
+    samples_per_grasp: int = 2
+    #: how candidates are ranked (:func:`cmt_core.recovery.score.selection_score`):
+    #: "physics" (penetration gate, then the recovery energy) or "energy" (the energy alone)
+    selection: Literal["physics", "energy"] = "physics"
     sampler: Literal["ddim", "ddpm"] = "ddim"
     steps: int | None = None
     eta: float = 0.0
@@ -61,10 +67,25 @@ class TransferConfig:
             raise ValueError(f"steps must be positive, got {self.steps}")
         if self.align not in ("auto", "none"):
             raise ValueError(f"align must be 'auto' or 'none' (or pass a matrix to run()), got {self.align!r}")
+        if self.samples_per_grasp < 1:
+            raise ValueError(f"samples_per_grasp must be at least 1, got {self.samples_per_grasp}")
+        if self.selection not in SELECTION_RULES:
+            raise ValueError(f"selection must be one of {', '.join(SELECTION_RULES)}, got {self.selection!r}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be at least 1, got {self.batch_size}")
         if self.num_points is not None and self.num_points < MIN_TARGET_POINTS:
             raise ValueError(f"num_points must be at least {MIN_TARGET_POINTS}, got {self.num_points}")
+
+    @property
+    def candidates_per_grasp(self) -> int:
+        """K: candidates recovered and ranked per returned grasp (samples × restarts)."""
+        return self.samples_per_grasp * self.recovery.restarts
+
+    @classmethod
+    def paper(cls, **changes) -> "TransferConfig":
+        """The paper's design of the recovery stage: its energy, one map sample per grasp,
+        two restarts chosen by energy (an ablation of the default)."""
+        return replace(cls(recovery=PAPER_RECOVERY, samples_per_grasp=1, selection="energy"), **changes)
 
     def with_recovery(self, **changes) -> "TransferConfig":
         """A copy whose recovery settings have ``changes`` applied."""

@@ -8,7 +8,7 @@
                       hand="inspire", num=16)
     result.save("new_mug_inspire.json")                         # grasp file + maps .npz
 
-Stages (DESIGN.md §2), each timed in :attr:`~cmt_core.transfer.result.TransferResult.timings` (seconds):
+Stages, each timed in :attr:`~cmt_core.transfer.result.TransferResult.timings` (seconds):
 
 0. (inside ``maps``) the target is aligned to the template's frame
    (:func:`~cmt_core.objects.align.estimate_alignment`, or a given 4x4 transform); every
@@ -54,6 +54,7 @@ from ..metrics import grasp_ok
 from ..objects.cloud import ObjectCloud
 from .config import MIN_TARGET_POINTS, TransferConfig
 from .model_store import load_transfer_model, resolve_device
+from .selection import select_candidates
 from .result import TransferResult
 from .task_match import TaskMatch, TaskMatcher
 
@@ -330,32 +331,40 @@ class TransferPipeline:
             alignment, target = self.align_target(tcloud, target_own, align)
             tmaps = self.template_maps(grasps, tcloud)
         k = tmaps.batch_size
-        indices = torch.arange(num) % k
+        per = cfg.samples_per_grasp
+        # sample j serves returned grasp j // per, conditioned on template grasp (j // per) mod K
+        sample_template = (torch.arange(num * per) // per) % k
         generator = torch.Generator(device=self.device).manual_seed(cfg.seed)
         with _timed(timings, "sampling"):
-            sampled = self.sample_maps(tcloud, tmaps, target, task, indices, generator, progress=progress)
+            sampled_all = self.sample_maps(tcloud, tmaps, target, task, sample_template, generator, progress=progress)
 
         with _timed(timings, "filter"):
             targets, fres = build_targets(
-                target_hand, target.points, target.normals, sampled, use_filter=cfg.use_filter, filter_config=cfg.filter,
+                target_hand, target.points, target.normals, sampled_all, use_filter=cfg.use_filter,
+                filter_config=cfg.filter,
             )
         rcfg = replace(cfg.recovery, progress=progress)
         with _timed(timings, "recovery"):  # includes the target's signed-distance grid (cached per cloud)
             sdf = target.sdf("grid", resolution=cfg.sdf_resolution)
             rec = GraspRecovery(target_hand, rcfg).recover(targets, sdf)
+            chosen = select_candidates(target_hand, rec, target.points, target.normals, sdf, num, per,
+                                       rule=cfg.selection, max_penetration_mm=cfg.max_penetration_mm)
+        rows = chosen.sample_rows
+        indices = sample_template[rows]
+        sampled = sampled_all[rows]
 
         with _timed(timings, "metrics"):
-            metrics = self._metrics(target_hand, rec, target, sdf, sampled, targets, fres, indices)
+            metrics = self._metrics(target_hand, chosen, target, sdf, sampled, targets, fres, rows, indices)
 
         sim_results = None
         sim_name = None
         if simulate:
-            sim_results, sim_name = self._simulate(target_hand, rec.poses, target, simulator, protocol, trials, workers,
-                                                   timings, progress)
+            sim_results, sim_name = self._simulate(target_hand, chosen.poses, target, simulator, protocol, trials,
+                                                   workers, timings, progress)
             for m, r in zip(metrics, sim_results):
                 m["sim_success"] = bool(r.success)
                 m["sim_trial_rate"] = float(r.success_rate)
-                m["ok"] = grasp_ok(m.get("penetration_mm", math.inf), m.get("contact_parts"), m["sim_success"],
+                m["ok"] = grasp_ok(m.get("max_penetration_mm", math.inf), m.get("contact_parts"), m["sim_success"],
                                    max_penetration_mm=cfg.max_penetration_mm, min_contact_parts=cfg.min_contact_parts)
 
         settings = {
@@ -365,12 +374,16 @@ class TransferPipeline:
             "robust_filter": cfg.use_filter,
             "recovery_steps": rcfg.steps,
             "recovery_restarts": rcfg.restarts,
+            "recovery_energy": rcfg.energy,
+            "samples_per_grasp": per,
+            "candidates_per_grasp": per * rcfg.restarts,
+            "selection": cfg.selection,
             "seed": cfg.seed,
             "checkpoint": str(self.checkpoint_path) if self.checkpoint_path else None,
             "alignment": alignment.to_dict(),
         }
         # back into the target's own frame: the poses, and the direction vectors of the maps
-        poses = rec.poses.detach()
+        poses = chosen.poses.detach()
         maps_out = sampled.detach().cpu()
         if not alignment.is_identity:
             from ..objects.align import transform_poses
@@ -398,32 +411,35 @@ class TransferPipeline:
             alignment=alignment.to_dict(),
         )
 
-    def _metrics(self, hand, rec, target: ObjectCloud, sdf, sampled, targets, fres, indices) -> list[dict]:
+    def _metrics(self, hand, chosen, target: ObjectCloud, sdf, sampled, targets, fres, rows, indices) -> list[dict]:
+        """Metrics of the chosen grasps; ``sampled`` holds their own map samples, ``targets``
+        and ``fres`` every sample's (``rows`` picks the chosen ones)."""
         from ..maps import maps_from_hand
         from ..metrics import evaluate_grasps
 
         cfg = self.config
         mass = sampled.contact.float().mean(1).cpu()
         with torch.no_grad():
-            state = hand.forward(rec.poses)
+            state = hand.forward(chosen.poses)
             got = maps_from_hand(hand, state, target.points, target.normals)
             ref = sampled.contact.to(got.contact)
             gm = evaluate_grasps(hand, state, target.points, sdf, contact=got.contact, reference_contact=ref)
-        rows = gm.to_dicts()
+        rows_metrics = gm.to_dicts()
         in_contact = (sampled.contact >= cfg.filter.min_contact).sum(1).cpu()
-        reliable = targets.reliable.sum(1).cpu() if targets.reliable is not None else in_contact
-        for i, row in enumerate(rows):
-            row["energy"] = float(rec.energy[i])
+        reliable = targets.reliable[rows].sum(1).cpu() if targets.reliable is not None else in_contact
+        valid = fres.part_valid[rows] if fres is not None else None
+        for i, row in enumerate(rows_metrics):
+            row.update(chosen.info[i])
             row["template_grasp"] = int(indices[i])
             row["contact_points"] = int(in_contact[i])
             row["reliable_points"] = int(reliable[i])
             row["reliable_fraction"] = float(reliable[i]) / max(1, int(in_contact[i]))
-            if fres is not None:
-                row["valid_parts"] = int(fres.part_valid[i].sum())
+            if valid is not None:
+                row["valid_parts"] = int(valid[i].sum())
             row["contact_mass"] = float(mass[i])
-            row["ok"] = grasp_ok(row.get("penetration_mm", math.inf), row.get("contact_parts"),
+            row["ok"] = grasp_ok(row.get("max_penetration_mm", math.inf), row.get("contact_parts"),
                                  max_penetration_mm=cfg.max_penetration_mm, min_contact_parts=cfg.min_contact_parts)
-        return rows
+        return rows_metrics
 
     def _simulate(self, hand, poses, target: ObjectCloud, simulator, protocol, trials, workers, timings,
                   progress: bool = False):
