@@ -78,7 +78,9 @@ def main() -> None:
     reg = build_registry()
     source = reg.load_hand(args.source)
     targets = {name: reg.load_hand(name) for name in args.targets}
-    config = RecoveryConfig(restarts=args.restarts, seed=args.seed)
+    # the paper's energy: how closely a hand follows another's maps (the physics energy also
+    # closes the hand, which moves the contact error by design)
+    config = RecoveryConfig.preset("paper", restarts=args.restarts, seed=args.seed, select_object_penetration=True)
     head = "".join(f"{name + ' err':>14}{'pen mm':>8}" for name in targets)
     print(f"{args.source} grasp → (contact error, penetration), {args.restarts} restarts, seed {args.seed}")
     print(f"{'object':<10}{'approach':<10}{'contacts':>9}{head}{'s':>7}")

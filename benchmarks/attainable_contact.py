@@ -79,7 +79,8 @@ def main() -> None:
     rows = []
     for name in args.targets or [n for n in reg.hand_names() if n != args.source]:
         hand = reg.load_hand(name)
-        _, m = recover_across(source, source_pose, hand, cloud, sdf, maps, RecoveryConfig())
+        _, m = recover_across(source, source_pose, hand, cloud, sdf, maps,
+                              RecoveryConfig.preset("paper", select_object_penetration=True))
         recovered = float(m.contact_error)
         start = palm_aligned_pose(source, source_pose, hand)
         with warnings.catch_warnings():

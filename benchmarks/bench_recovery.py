@@ -47,6 +47,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--batch", nargs="*", type=int, default=[1, 64])
     ap.add_argument("--repeat", type=int, default=3, help="calls per case; the table shows their median and the fastest")
+    ap.add_argument("--energy", choices=["paper", "physics"], default="paper",
+                    help="recovery energy (default paper, the figures in docs/performance.md; physics adds its terms)")
     args = ap.parse_args()
     reg = build_registry()
     cloud = ObjectCloud.from_mesh(trimesh.creation.cylinder(radius=0.03, height=0.10, sections=48), 2048, seed=0)
@@ -62,7 +64,8 @@ def main() -> None:
             maps = maps_from_hand(hand, hand.forward(pose), cloud.points, cloud.normals)
         targets, _ = build_targets(hand, cloud.points, cloud.normals, maps.contact, maps.part, maps.direction)
         for b in args.batch:
-            rec = GraspRecovery(hand, RecoveryConfig(steps=args.steps, restarts=b))
+            rec = GraspRecovery(hand, RecoveryConfig.preset(args.energy, steps=args.steps, restarts=b,
+                                                            select_object_penetration=True))
             times = []
             for _ in range(args.repeat):
                 t = time.perf_counter()
