@@ -1,7 +1,7 @@
 """Published grasps judged by cmt's simulators: success per preset and backend.
 
     python benchmarks/imported_grasps.py DIR_OR_FILES... [--per-file 8] [--presets dexgraspnet cmt dexgraspbench]
-        [--simulators sapien geometry] [--workers 2] [--out results.json]
+        [--simulators sapien geometry] [--shift 0.5] [--workers 2] [--out results.json]
 
 Takes grasp files written by ``cmt import`` (a folder is searched for ``*.json``), keeps
 ``--per-file`` evenly spaced grasps of each file (0: all), evaluates them under every preset
@@ -21,10 +21,12 @@ from pathlib import Path
 import numpy as np
 
 
-def pick(n: int, k: int) -> list[int]:
+def pick(n: int, k: int, shift: float = 0.0) -> list[int]:
+    """``k`` evenly spaced indices of ``n`` (all for k = 0), moved by ``shift`` spacings (0–1)."""
     if k <= 0 or k >= n:
         return list(range(n))
-    return sorted({int(round(x)) for x in np.linspace(0, n - 1, k)})
+    step = (n - 1) / (k - 1) if k > 1 else 0.0
+    return sorted({min(n - 1, int(round(x + shift * step))) for x in np.linspace(0, n - 1, k)})
 
 
 def main() -> int:
@@ -38,6 +40,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("paths", nargs="+", type=Path)
     ap.add_argument("--per-file", type=int, default=8)
+    ap.add_argument("--shift", type=float, default=0.0, help="move the picked indices by this fraction of their spacing (another sample)")
     ap.add_argument("--presets", nargs="+", default=["dexgraspnet", "cmt", "dexgraspbench"])
     ap.add_argument("--simulators", nargs="+", default=["sapien", "geometry"])
     ap.add_argument("--workers", type=int, default=1)
@@ -52,7 +55,7 @@ def main() -> int:
     for f in files:
         gs = load_grasp_file(f)
         hand = registry.load_hand(gs.hand)
-        idx = pick(len(gs.grasps), args.per_file)
+        idx = pick(len(gs.grasps), args.per_file, args.shift)
         poses = gs.poses(hand)[idx]
         mesh = load_object_mesh(gs)
         dataset = gs.extra.get("source", {}).get("dataset", "?")
