@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def done(key, held, cpu, contact_only):
         cells[key] = {"held": int(sum(held)), "n": len(held), "cpu_s_per_grasp": cpu / max(1, len(held)),
-                      "contact_only": contact_only}
+                      "contact_only": contact_only, "candidates": k}
         atomic_write_text(cells_file, json.dumps(cells, indent=1) + "\n")
         lo, hi = wilson(sum(held), len(held))
         print(f"{key}: {sum(held)}/{len(held)} held [{lo:.2f}, {hi:.2f}], {cells[key]['cpu_s_per_grasp']:.2f} "
@@ -198,17 +198,18 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
     """OUT.json (the cells) and OUT.md (one table: object, maps, hand, held, interval)."""
     from cmt_core.io import atomic_write_text
 
-    lines = [f"Recovery energy `{args.energy}`, {k} candidates per returned grasp, selection by the pipeline's "
+    lines = [f"Recovery energy `{args.energy}`, K candidates per returned grasp, selection by the pipeline's "
              "rule; SAPIEN lift, 10 trials, default physics.", "",
-             "| object | maps | hand | held | SR [95 % CI] | CPU s / grasp | contact-only |",
-             "|---|---|---|---|---|---|---|"]
+             "| object | maps | hand | held | SR [95 % CI] | K | CPU s / grasp | contact-only |",
+             "|---|---|---|---|---|---|---|---|"]
     for key, c in cells.items():
         obj, source, hand = key.split("/")
         lo, hi = wilson(c["held"], c["n"])
         lines.append(f"| {obj} | {source} | {hand} | {c['held']}/{c['n']} | {c['held'] / max(1, c['n']):.2f} "
-                     f"[{lo:.2f}, {hi:.2f}] | {c['cpu_s_per_grasp']:.2f} | {c['contact_only']} |")
+                     f"[{lo:.2f}, {hi:.2f}] | {c.get('candidates', k)} | {c['cpu_s_per_grasp']:.2f} | "
+                     f"{c['contact_only']} |")
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out.with_suffix(".json"), json.dumps({"energy": args.energy, "candidates": k, "cells": cells},
+    atomic_write_text(out.with_suffix(".json"), json.dumps({"energy": args.energy, "cells": cells},
                                                            indent=1) + "\n")
     atomic_write_text(out.with_suffix(".md"), "\n".join(lines) + "\n")
 

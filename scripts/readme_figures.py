@@ -1,13 +1,13 @@
 """The README's demo figures, produced rather than typed.
 
-Runs ``cmt demo`` (8 grasps, the default simulator, the shipped model) for each built-in
-hand, writes what it printed and measured to ``docs/readme_figures.json``, and rewrites the
+Runs ``cmt demo`` (16 grasps, the default simulator, the shipped model) for each built-in
+hand, the hands side by side, writes what it printed and measured to ``docs/readme_figures.json``, and rewrites the
 README's demo block (between ``<!-- readme_figures:demo -->`` and
 ``<!-- /readme_figures:demo -->``) from it. ``tests/test_readme.py`` checks that the README
 quotes exactly what the JSON holds. Rerun after anything that moves the demo's results (the
 model, recovery, the simulator)::
 
-    python scripts/readme_figures.py            # all hands, ~3 min on 2 CPU cores; updates the README
+    python scripts/readme_figures.py            # all hands at once, a few minutes on 2 CPU cores; updates the README
     python scripts/readme_figures.py --check    # only compare the README with docs/readme_figures.json
 """
 
@@ -18,6 +18,7 @@ import io
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -34,17 +35,29 @@ NAMES = {"shadowhand": "ShadowHand", "inspire": "Inspire", "mano": "MANO"}
 BEGIN, END = "<!-- readme_figures:demo -->", "<!-- /readme_figures:demo -->"
 
 
-def run_demo(hand: str, work: Path) -> dict:
-    """``cmt demo --hand HAND --json`` in a fresh folder: its summary and wall time."""
-    cmd = [sys.executable, "-m", "cmt_core.cli", "demo", "--hand", hand, "--out", str(work / hand), "--json",
-           "--no-progress", "--no-pictures"]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+def start_demo(hand: str, work: Path, num: int):
+    """Start ``cmt demo --hand HAND --num NUM --json`` in a fresh folder (under ``time`` where
+    it exists, for the CPU seconds the run took)."""
+    cmd = [sys.executable, "-m", "cmt_core.cli", "demo", "--hand", hand, "--num", str(num), "--out",
+           str(work / hand), "--json", "--no-progress", "--no-pictures"]
+    timer = shutil.which("time") or ("/usr/bin/time" if Path("/usr/bin/time").exists() else None)
+    if timer:
+        cmd = [timer, "-f", "%U %S", "-o", str(work / f"{hand}.cpu")] + cmd
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"}), time.perf_counter()
+
+
+def finish_demo(hand: str, work: Path, proc, t0: float) -> dict:
+    """The summary of a started demo, with its wall time, CPU seconds and the load average."""
+    out, err = proc.communicate()
     if proc.returncode != 0:
-        raise SystemExit(f"cmt demo --hand {hand} failed:\n{proc.stderr}")
-    summary = json.loads(proc.stdout)
+        raise SystemExit(f"cmt demo --hand {hand} failed:\n{err}")
+    summary = json.loads(out)
     summary["command_wall_s"] = round(time.perf_counter() - t0, 1)
     summary["load_average"] = round(os.getloadavg()[0], 1)  # other work on the machine slows the run
+    cpu = work / f"{hand}.cpu"
+    if cpu.is_file():
+        summary["cpu_s"] = round(sum(float(x) for x in cpu.read_text().split()[-2:]), 1)
     return summary
 
 
@@ -66,18 +79,21 @@ def render(doc: dict) -> str:
     shown = doc["console"]
     hands = doc["hands"]
     srs = ", ".join(f"{NAMES.get(h, h)} {hands[h]['SR']}" for h in hands)
+    cpus = [hands[h]["cpu_s"] for h in hands if hands[h].get("cpu_s") is not None]
     walls = [hands[h]["wall_s"] for h in hands]
     load = max(hands[h].get("load_average", 0.0) for h in hands)
+    cost = (f"{min(cpus):.0f}–{max(cpus):.0f} CPU s a hand (one core each, simulation included)" if cpus else
+            f"{min(walls):.0f}–{max(walls):.0f} s a hand on {doc['machine']} (load average up to {load:.1f} while "
+            "measured)")
     return "\n".join([
         BEGIN,
         "```console",
-        f"$ cmt demo --hand {shown['hand']} --out cmt_demo",
+        f"$ cmt demo --hand {shown['hand']} --num {doc['grasps']} --out cmt_demo",
         *shown["lines"],
         "```",
         "",
         f"SR with the shipped model ({doc['grasps']} grasps, {doc['simulator']} lift): {srs}; "
-        f"{min(walls):.0f}–{max(walls):.0f} s a hand on {doc['machine']} (load average up to {load:.1f} while "
-        "measured), plus about a minute on a first run to decompose the mug for physics (figures: "
+        f"{cost}, plus about a minute on a first run to decompose the mug for physics (figures: "
         "`python scripts/readme_figures.py`).",
         END,
     ])
@@ -88,22 +104,24 @@ def readme_block(text: str) -> str | None:
     return m.group(0) if m else None
 
 
-def measure() -> dict:
+def measure(num: int) -> dict:
     sys.path.insert(0, str(ROOT))
     hands = {}
     shown = None
     with tempfile.TemporaryDirectory(prefix="cmt-readme-") as work:
+        started = {hand: start_demo(hand, Path(work), num) for hand in HANDS}
         for hand in HANDS:
-            s = run_demo(hand, Path(work))
+            s = finish_demo(hand, Path(work), *started[hand])
             sim = s.get("simulation") or {}
             hands[hand] = {"SR": f"{sim.get('success', 0.0):.2f}", "ok": s["ok"], "grasps": s["grasps"],
-                           "simulator": s.get("simulator"), "wall_s": s["wall_s"], "load_average": s["load_average"]}
+                           "simulator": s.get("simulator"), "wall_s": s["wall_s"], "cpu_s": s.get("cpu_s"),
+                           "load_average": s["load_average"]}
             if hand == SHOWN:
                 shown = {"hand": hand, "lines": console_lines(s)}
             print(f"{hand}: SR {hands[hand]['SR']}, {s['wall_s']:.1f} s", file=sys.stderr)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
     sims = {h["simulator"] for h in hands.values()}
-    return {"command": "python scripts/readme_figures.py", "commit": commit or None, "grasps": 8,
+    return {"command": "python scripts/readme_figures.py", "commit": commit or None, "grasps": num,
             "simulator": sims.pop() if len(sims) == 1 else "mixed", "machine": f"{os.cpu_count()} CPU cores",
             "hands": hands, "console": shown}
 
@@ -112,10 +130,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--check", action="store_true", help="only check that the README quotes docs/readme_figures.json")
     ap.add_argument("--render", action="store_true", help="rewrite the README's block from docs/readme_figures.json, no runs")
+    ap.add_argument("--num", type=int, default=16, help="grasps per demo (default 16)")
     args = ap.parse_args(argv)
     if not args.check:
         if not args.render:
-            doc = measure()
+            doc = measure(args.num)
             FIGURES.write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
         doc = json.loads(FIGURES.read_text())
         text = README.read_text()

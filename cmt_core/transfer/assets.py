@@ -1,8 +1,11 @@
 """Shipped demo templates: one grasp file per built-in hand on the generated mug instance 0.
 
-Regenerate them (analytical synthesis on mug instance 0, accepted by the geometric simulator)::
+Regenerate them (analytical synthesis on mug instance 0; every kept grasp obeys the template
+rule of :mod:`cmt_core.transfer.template_rule`: it holds in the SAPIEN lift test in 8 of 10
+trials, the thumb touches, three or more parts touch)::
 
-    python -m cmt_core.transfer.assets --build                 # task-aware synthesis per hand, then copy
+    python -m cmt_core.transfer.assets --build                 # both mug tasks for every built-in hand
+                                                               # (none is written where no grasp obeys the rule)
     python -m cmt_core.transfer.assets --from-dataset DIR      # copy from a `cmt data build` folder
     python -m cmt_core.transfer.assets --from-dataset shipped_work/hands --hands mano --task wrap_body
 
@@ -23,6 +26,8 @@ TEMPLATES_DIR = Path(__file__).resolve().parent.parent / "assets" / "templates"
 DEMO_HANDS = ("shadowhand", "inspire", "mano")
 CATEGORY = "mug"
 TASK_SLUG = "hold_handle"
+#: the mug tasks a template ships for, per built-in hand
+TEMPLATE_TASKS = ("hold_handle", "wrap_body")
 
 
 def template_grasp_file(hand: str, task: str = TASK_SLUG) -> Path | None:
@@ -57,24 +62,27 @@ def copy_from_dataset(dataset: str | Path, hands=DEMO_HANDS, task: str = TASK_SL
     return written
 
 
-#: synthesis settings of --build: more restarts and rounds than the dataset profile, since
-#: a single accepted template grasp per hand is all the demo needs
+#: synthesis settings of --build: more restarts and rounds than the dataset profile; the
+#: simulator accepts BUILD_CANDIDATES grasps, of which the BUILD_NUM best obeying the
+#: template rule are kept
 BUILD_NUM = 2
-BUILD_RESTARTS = 32
-BUILD_ROUNDS = 3
-BUILD_SIMULATOR = "geometry"
+BUILD_CANDIDATES = 8
+BUILD_RESTARTS = 48
+BUILD_ROUNDS = 4
+BUILD_SIMULATOR = "sapien"
 BUILD_SEED = 0
 BUILD_POINTS = 2048
 
 
 def build_source() -> str:
     """The ``source`` note of a template made by :func:`build_templates`."""
-    return (f"python -m cmt_core.transfer.assets --build (synthesize_for_task: num {BUILD_NUM}, restarts "
-            f"{BUILD_RESTARTS}, rounds {BUILD_ROUNDS}, simulator {BUILD_SIMULATOR}, seed {BUILD_SEED})")
+    return (f"python -m cmt_core.transfer.assets --build (synthesize_for_task: num {BUILD_CANDIDATES}, restarts "
+            f"{BUILD_RESTARTS}, rounds {BUILD_ROUNDS}, simulator {BUILD_SIMULATOR}, seed {BUILD_SEED}; the "
+            f"{BUILD_NUM} best obeying the template rule kept)")
 
 
 def build_templates(work: str | Path, hands=DEMO_HANDS, *, dest: str | Path | None = None,
-                    config=None) -> list[Path]:
+                    config=None, tasks=TEMPLATE_TASKS) -> list[Path]:
     """Synthesise the template grasps of ``hands`` on mug instance 0 and copy them in.
 
     Each hand's grasp file is written to ``work`` first, then copied into ``dest`` (default: the
@@ -95,30 +103,65 @@ def build_templates(work: str | Path, hands=DEMO_HANDS, *, dest: str | Path | No
     mesh = dest / "template_mug.ply"  # shipped too: the templates' own object
     dest.mkdir(parents=True, exist_ok=True)
     generate(CATEGORY, seed=0).save(mesh)
-    task = next(t for t in tasks_for(CATEGORY) if t.name == TASK_SLUG)
     registry = build_registry()
     simulator = registry.load_simulator(BUILD_SIMULATOR)
     if config is None:
         config = SynthesisConfig(progress=False).with_(restarts=BUILD_RESTARTS, max_rounds=BUILD_ROUNDS)
     target = load_user_object(mesh)
     written = []
-    for hand in hands:
-        out = work / f"{CATEGORY}_{TASK_SLUG}_{hand}.json"
-        model = registry.load_hand(hand)
-        gs = synthesize_for_task(model, target, task.text, num=BUILD_NUM, config=config, simulator=simulator,
-                                 points=BUILD_POINTS, seed=BUILD_SEED,
-                                 object_mesh=os.path.relpath(mesh.resolve(), out.resolve().parent))
-        if not gs.grasps:
-            raise CmtError(f"no {hand} template grasp was accepted (synthesis {gs.extra.get('synthesis')}); "
-                           "change BUILD_SEED or raise BUILD_RESTARTS / BUILD_ROUNDS")
-        save_grasp_file(gs, out)
-        doc = json.loads(out.read_text(encoding="utf-8"))
-        doc["object"] = {"mesh": "template_mug.ply", "scale": 1.0}
-        doc["source"] = build_source()
-        dst = dest / out.name
-        atomic_write_text(dst, json.dumps(doc, indent=1) + "\n")
-        written.append(dst)
+    for slug in tasks:
+        task = next(t for t in tasks_for(CATEGORY) if t.name == slug)
+        for hand in hands:
+            out = work / f"{CATEGORY}_{slug}_{hand}.json"
+            model = registry.load_hand(hand)
+            gs = synthesize_for_task(model, target, task.text, num=BUILD_CANDIDATES, config=config,
+                                     simulator=simulator, points=BUILD_POINTS, seed=BUILD_SEED,
+                                     object_mesh=os.path.relpath(mesh.resolve(), out.resolve().parent))
+            keep = _keep_by_rule(model, gs, simulator, mesh)
+            if not keep:
+                # a hand may not reach the rule on a task (Inspire's short coupled fingers round
+                # the mug body): no template is shipped for it rather than a weak one
+                print(f"{out.name}: no {hand} grasp for {slug!r} obeys the template rule (synthesis "
+                      f"{gs.extra.get('synthesis')}); none written (change BUILD_SEED or raise BUILD_RESTARTS / "
+                      "BUILD_ROUNDS)", flush=True)
+                continue
+            gs.grasps = keep
+            save_grasp_file(gs, out)
+            doc = json.loads(out.read_text(encoding="utf-8"))
+            doc["object"] = {"mesh": "template_mug.ply", "scale": 1.0}
+            doc["source"] = build_source()
+            dst = dest / out.name
+            atomic_write_text(dst, json.dumps(doc, indent=1) + "\n")
+            written.append(dst)
+            print(f"{dst.name}: kept {len(keep)} of {len(gs.extra.get('rule', []))} simulator-accepted grasps "
+                  f"(rule: {gs.extra.get('rule')})", flush=True)
+    if not written:
+        raise CmtError("no template grasp obeys the template rule; change BUILD_SEED or raise BUILD_RESTARTS / "
+                       "BUILD_ROUNDS")
     return written
+
+
+def _keep_by_rule(hand, grasps, simulator, mesh: Path) -> list:
+    """The :data:`BUILD_NUM` grasps of ``grasps`` that obey the template rule, best first
+    (most lift trials held, then most parts touching); the verdicts go into each grasp's
+    metrics and the set's ``extra["rule"]``."""
+    from ..objects.cloud import ObjectCloud
+    from .template_rule import template_verdicts
+
+    if not grasps.grasps:
+        grasps.extra["rule"] = []
+        return []
+    cloud = ObjectCloud.from_file(mesh, BUILD_POINTS, seed=BUILD_SEED)
+    verdicts = template_verdicts(hand, grasps.poses(hand), cloud, simulator, seed=BUILD_SEED)
+    grasps.extra["rule"] = [v.to_dict() for v in verdicts]
+    ranked = sorted((i for i, v in enumerate(verdicts) if v.ok),
+                    key=lambda i: (-verdicts[i].trial_rate, -verdicts[i].contact_parts))
+    keep = []
+    for i in ranked[:BUILD_NUM]:
+        g = grasps.grasps[i]
+        g.metrics = {**(g.metrics or {}), "template_rule": verdicts[i].to_dict()}
+        keep.append(g)
+    return keep
 
 
 def main(argv: list[str] | None = None) -> int:
