@@ -24,15 +24,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
 import warnings
-from dataclasses import replace
 from pathlib import Path
 
 import torch
+
+from cmt_core.bench.tables import wilson_interval as wilson
 
 REFERENCE = Path(os.environ.get("CMT_REFERENCE_DIR", Path(__file__).resolve().parents[2] / "shared" / "reference"))
 #: object → (shipped template task, task text)
@@ -41,17 +41,6 @@ OBJECTS = {
     "065-a_cups": ("wrap_body", "wrap your hand around the mug body"),
     "005_tomato_soup_can": ("wrap_body", "wrap your hand around the mug body"),
 }
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of k successes in n trials."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = p + z * z / (2 * n)
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return ((c - h) / d, (c + h) / d)
 
 
 def held_sources(registry, simulator, mesh_path: Path, work: Path, num: int, seed: int):
@@ -71,13 +60,17 @@ def held_sources(registry, simulator, mesh_path: Path, work: Path, num: int, see
 
 
 def nearest_copy(template_points, template_maps, target_points):
-    """The template's maps at the nearest template point of every target point (normalised frames)."""
-    from cmt_core.diffusion.prior import correspondence
+    """The template's maps (K rows) at the nearest template point of every target point
+    (normalised frames), as the model evaluation's copy baseline computes them."""
+    from cmt_core.diffusion.evaluation import nearest_copy as copy_maps
     from cmt_core.maps import ObjectMaps
 
-    idx, _, _ = correspondence(template_points[None].float(), target_points[None].float(), k=1)
-    i = idx[0, :, 0]
-    return ObjectMaps(template_maps.contact[:, i], template_maps.part[:, i], template_maps.direction[:, i])
+    k = template_maps.batch_size
+    batch = {"template_points": template_points[None].float().expand(k, -1, -1),
+             "target_points": target_points[None].float().expand(k, -1, -1),
+             "template_contact": template_maps.contact, "template_part": template_maps.part,
+             "template_direction": template_maps.direction}
+    return ObjectMaps(*copy_maps(batch, normalise=True))
 
 
 def recover_and_simulate(hand, cloud, maps, grasps: int, samples: int, config, simulator, selection: str,

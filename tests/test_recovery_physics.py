@@ -6,7 +6,7 @@ import pytest
 import torch
 import trimesh
 
-from cmt_core.maps import ObjectMaps, maps_from_hand
+from cmt_core.maps import ObjectMaps
 from cmt_core.metrics import evaluate_grasps
 from cmt_core.objects.cloud import ObjectCloud
 from cmt_core.recovery import RecoveryConfig

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from ..metrics import CONTACT_PART_THRESHOLD, MAX_PENETRATION_MM
+from ..metrics import CONTACT_PART_THRESHOLD, MAX_PENETRATION_MM, object_in_hand_depth
 from ..parts import NUM_PARTS
 
 #: parts within this of the surface contribute to the closure measure (the squeeze's reach, m)
@@ -105,7 +105,7 @@ def candidate_features(hand, poses: Tensor, points: Tensor, normals: Tensor, obj
             b = rows.shape[0]
             sd = object_sdf(state.surface_points)  # (b, P)
             in_object = torch.relu(-sd).amax(-1)
-            in_hand = torch.relu(-hand.signed_distance(state, pts[None].expand(b, -1, -1))).amax(-1)
+            in_hand = object_in_hand_depth(hand, state, pts)
             index = parts[None].expand(b, -1)
             gap = sd.new_full((b, NUM_PARTS), math.inf).scatter_reduce(1, index, sd, "amin", include_self=True)
             # the closest point of each part and the object's normal nearest to it
