@@ -164,6 +164,49 @@ class GraspRecovery:
             active_pairs=cfg.active_pairs,
         )
 
+        final, history = self._optimise(energy, start)
+        with torch.no_grad():
+            terms, _ = energy(final)
+            total = terms.total.reshape(b, r)
+            extra = self._object_in_hand(energy, final) if cfg.select_object_penetration else {}
+            score = total
+            if extra:
+                score = total + (cfg.weights.hand * cfg.weights.penetration * extra["object_in_hand"]).reshape(b, r)
+            best = score.argmin(-1)
+            rows = torch.arange(b, device=best.device) * r + best
+            # re-orthonormalise the rotation part so files hold a clean rotation
+            chosen = hand.make_pose(*hand.split_pose(final[rows]))
+            every = hand.make_pose(*hand.split_pose(final)).reshape(b, r, -1)
+        return RecoveryResult(
+            poses=chosen.detach(),
+            energy=total.gather(1, best[:, None])[:, 0],
+            terms={k: v.reshape(b, r).gather(1, best[:, None])[:, 0] for k, v in {**terms.as_dict(), **extra}.items()},
+            all_energy=total,
+            history=history,
+            candidates=every.detach(),
+            candidate_init=start_kind.reshape(b, r),
+            contact_only=contact_only,
+            chosen=best,
+        )
+
+    def _schedule(self, opt: torch.optim.Optimizer):
+        """Cosine decay of every learning rate to ``lr_final_fraction``: large steps to move,
+        small ones to settle (None: constant rates)."""
+        cfg = self.config
+        if cfg.lr_final_fraction == 1.0:
+            return None
+        return torch.optim.lr_scheduler.LambdaLR(
+            opt,
+            lambda k: cfg.lr_final_fraction
+            + (1 - cfg.lr_final_fraction) * 0.5 * (1 + math.cos(math.pi * k / max(1, cfg.steps))),
+        )
+
+    def _optimise(self, energy: RecoveryEnergy, start: Tensor) -> tuple[Tensor, Tensor]:
+        """``config.steps`` Adam steps of ``energy`` from (N, 9 + D) starts.
+
+        Returns the final (N, 9 + D) poses (detached; joints inside their limits) and the
+        (steps,) mean total energy per step."""
+        cfg, hand = self.config, self.hand
         trans, rot, joints = (x.clone().requires_grad_(True) for x in hand.split_pose(start, "6d"))
         opt = pose_adam(
             [
@@ -172,14 +215,7 @@ class GraspRecovery:
                 {"params": [joints], "lr": cfg.lr_joints},
             ]
         )
-        # cosine decay to lr_final_fraction: large steps to move, small ones to settle
-        sched = None
-        if cfg.lr_final_fraction != 1.0:
-            sched = torch.optim.lr_scheduler.LambdaLR(
-                opt,
-                lambda k: cfg.lr_final_fraction
-                + (1 - cfg.lr_final_fraction) * 0.5 * (1 + math.cos(math.pi * k / max(1, cfg.steps))),
-            )
+        sched = self._schedule(opt)
         history = torch.zeros(cfg.steps)
         steps = range(cfg.steps)
         if cfg.progress:
@@ -197,36 +233,17 @@ class GraspRecovery:
             with torch.no_grad():
                 joints.copy_(hand.clamp_joints(joints))
             history[step] = terms.total.detach().mean().cpu()
-        with torch.no_grad():
-            final = torch.cat([trans, rot, joints], dim=-1)
-            terms, _ = energy(final)
-            total = terms.total.reshape(b, r)
-            extra = {}
-            score = total
-            if cfg.select_object_penetration:
-                # the energy sees hand points inside the object only; a thin part (a handle)
-                # can pass between hand samples into a finger, so the restart is chosen on
-                # the energy plus that penetration (object points inside the hand, cm)
-                inside = torch.cat([
-                    torch.relu(-hand.signed_distance(hand.forward(poses), points)).sum(-1) * CM
-                    for poses, points in zip(final.split(64), energy.points.split(64))  # bounded memory
-                ])
-                extra["object_in_hand"] = inside
-                score = total + (cfg.weights.hand * cfg.weights.penetration * inside).reshape(b, r)
-            best = score.argmin(-1)
-            rows = torch.arange(b, device=best.device) * r + best
-            chosen = final[rows]
-            # re-orthonormalise the rotation part so files hold a clean rotation
-            chosen = hand.make_pose(*hand.split_pose(chosen))
-            every = hand.make_pose(*hand.split_pose(final)).reshape(b, r, -1)
-        return RecoveryResult(
-            poses=chosen.detach(),
-            energy=total.gather(1, best[:, None])[:, 0],
-            terms={k: v.reshape(b, r).gather(1, best[:, None])[:, 0] for k, v in {**terms.as_dict(), **extra}.items()},
-            all_energy=total,
-            history=history,
-            candidates=every.detach(),
-            candidate_init=start_kind.reshape(b, r),
-            contact_only=contact_only,
-            chosen=best,
-        )
+        return torch.cat([trans, rot, joints], dim=-1).detach(), history
+
+    def _object_in_hand(self, energy: RecoveryEnergy, final: Tensor) -> dict[str, Tensor]:
+        """``{"object_in_hand": (N,)}``: object points inside the hand at the final poses (cm).
+
+        The paper's energy sees hand points inside the object only; a thin part (a handle)
+        can pass between hand samples into a finger, so restarts are then chosen on the
+        energy plus this penetration."""
+        hand = self.hand
+        inside = torch.cat([
+            torch.relu(-hand.signed_distance(hand.forward(poses), points)).sum(-1) * CM
+            for poses, points in zip(final.split(64), energy.points.split(64))  # bounded memory
+        ])
+        return {"object_in_hand": inside}
