@@ -110,3 +110,13 @@ def kabsch(source: Tensor, target: Tensor, weights: Tensor | None = None) -> tup
     rot = u @ torch.diag_embed(d) @ vh
     trans = mu_t - (rot @ mu_s[..., None])[..., 0]
     return rot, trans
+
+
+def frame_from_axes(normal: Tensor, finger: Tensor) -> Tensor:
+    """(B, 3) palm normal n and finger direction f → (B, 3, 3) rotation with columns f, n, n × f
+    (f made orthogonal to n first): the frame a palm faces and points its fingers in."""
+    n = torch.nn.functional.normalize(normal, dim=-1)
+    f = finger - (finger * n).sum(-1, keepdim=True) * n
+    f = torch.nn.functional.normalize(f, dim=-1)
+    s = torch.cross(n, f, dim=-1)
+    return torch.stack([f, n, s], dim=-1)

@@ -11,6 +11,7 @@ import functools
 import importlib
 import json
 import math
+import tempfile
 
 import numpy as np
 import pytest
@@ -112,7 +113,10 @@ def protocol(request):
 def _can_simulate(hand, simulator_name) -> bool:
     if simulator_name != "sapien":
         return True
-    return hand.urdf_path() is not None or hasattr(hand, "export_urdf")
+    if hand.urdf_path() is not None:
+        return True
+    with tempfile.TemporaryDirectory() as tmp:
+        return hand.export_urdf(tmp) is not None
 
 
 def _pinch_or_skip(hand_name, simulator_name=None):
@@ -250,11 +254,12 @@ def test_hand_without_urdf_cannot_be_simulated_in_sapien(hand_name):
             self._inner = inner
 
         def __getattr__(self, name):
-            if name in ("export_urdf", "full_joint_dict"):
-                raise AttributeError(name)
             return getattr(self._inner, name)
 
         def urdf_path(self):
+            return None
+
+        def export_urdf(self, directory):
             return None
 
     res = load_simulator("sapien").evaluate(NoURDF(hand), pg.pose, box_mesh(HALF), protocol="lift", trials=1)

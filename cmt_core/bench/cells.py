@@ -95,12 +95,12 @@ class BenchContext:
         if key not in self._clouds:
             import trimesh
 
-            from ..objects.cloud import _prepare_mesh
+            from ..objects.cloud import prepare_mesh
 
             m = trimesh.load(cell.mesh, force="mesh")
             if cell.source == "ycb":
                 m = _canonical_pose(m, cell.long_axis)
-            self._clouds[key] = _prepare_mesh(m, f"object {Path(cell.mesh).name!r}", 1.0)
+            self._clouds[key] = prepare_mesh(m, f"object {Path(cell.mesh).name!r}", 1.0)
         return self._clouds[key]
 
     def _npz_cloud(self, path: str, mesh):

@@ -92,7 +92,7 @@ class ArticulatedHand(HandModel):
         self._prim_kinds = prim["kinds"].to(self.device)
         self._prim_dims = prim["dims"].to(self.device, self.dtype)
         self._prim_origins = prim["origins"].to(self.device, self.dtype)
-        self._prim_links = prim["links"].to(self.device)
+        self.primitive_links = prim["links"].to(self.device)
 
         open_pose = self.make_pose(batch_size=1)
         with torch.no_grad():
@@ -121,14 +121,14 @@ class ArticulatedHand(HandModel):
         # world positions at the open pose, to reject points buried in other primitives
         T = open_links[links]
         world = np.einsum("nij,nj->ni", T[:, :3, :3], local_pts) + T[:, :3, 3]
-        sd = self._primitive_distances(
+        sd = self.primitive_distances(
             torch.as_tensor(world, dtype=self.dtype, device=self.device)[None],
             torch.as_tensor(open_links, dtype=self.dtype, device=self.device)[None],
         )[0]  # (M, n)
         # a point on a face two touching primitives share is inside the hand too: nudged
         # 0.5 mm out along its normal it would still be inside the neighbour
         world_n = np.einsum("nij,nj->ni", T[:, :3, :3], local_nrm)
-        sd_out = self._primitive_distances(
+        sd_out = self.primitive_distances(
             torch.as_tensor(world + 5e-4 * world_n, dtype=self.dtype, device=self.device)[None],
             torch.as_tensor(open_links, dtype=self.dtype, device=self.device)[None],
         )[0]
@@ -140,7 +140,7 @@ class ArticulatedHand(HandModel):
         chosen = chosen[np.argsort(links[chosen], kind="stable")]  # surface points grouped by link
         self._surf_local = torch.as_tensor(local_pts[chosen], dtype=self.dtype, device=self.device)
         self._surf_normal_local = torch.as_tensor(local_nrm[chosen], dtype=self.dtype, device=self.device)
-        self._surf_links = torch.as_tensor(links[chosen], dtype=torch.long, device=self.device)
+        self.surface_links = torch.as_tensor(links[chosen], dtype=torch.long, device=self.device)
         parts_of_link = np.full(len(self.link_names), -1)
         for link, part in link_parts.items():
             parts_of_link[index[link]] = part
@@ -182,13 +182,13 @@ class ArticulatedHand(HandModel):
         """
         L, P = len(self.link_names), self._surf_local.shape[0]
         ones = torch.ones(P, 1, dtype=self.dtype, device=self.device)
-        pts = self._link_rows(self._surf_links, torch.cat([self._surf_local, ones], -1), L)
+        pts = self._link_rows(self.surface_links, torch.cat([self._surf_local, ones], -1), L)
         kps = self._link_rows(self._kp_links, torch.cat([self._kp_local, ones[: len(self._kp_links)]], -1), L)
         centres = (self._part_average @ pts.to_dense()).to_sparse()
         self._point_map = torch.cat([pts, kps, centres]).coalesce()  # (P + K + J, 4L)
         self._point_csr, self._point_csr_t = csr_pair(self._point_map)
         self._centre_map = centres.to_dense()  # (J, 4L), for part centres alone
-        self._normal_map = self._link_rows(self._surf_links, torch.cat([self._surf_normal_local, 0 * ones], -1), L)
+        self._normal_map = self._link_rows(self.surface_links, torch.cat([self._surf_normal_local, 0 * ones], -1), L)
 
     def _link_rows(self, links: Tensor, local: Tensor, num_links: int) -> Tensor:
         """(R,) links, (R, 4) homogeneous local coordinates → sparse (R, 4L) map rows."""
@@ -228,12 +228,24 @@ class ArticulatedHand(HandModel):
         b = T.shape[0]
         return (self._centre_map @ _transform_columns(T)).reshape(-1, b, 3).transpose(0, 1)
 
-    def _primitive_distances(self, points: Tensor, links: Tensor) -> Tensor:
+    def primitive_distances(self, points: Tensor, link_transforms: Tensor) -> Tensor:
         """points (B, N, 3), link transforms (B, L, 4, 4) → (B, M, N) per-primitive distance."""
-        Tm = links[:, self._prim_links] @ self._prim_origins  # (B, M, 4, 4)
+        Tm = link_transforms[:, self.primitive_links] @ self._prim_origins  # (B, M, 4, 4)
         R, t = Tm[..., :3, :3], Tm[..., :3, 3]
         local = (points[:, None, :, :] - t[:, :, None, :]) @ R  # (B, M, N, 3) = Rᵀ(p − t)
         return local_signed_distance(self._prim_kinds, self._prim_dims, local)
+
+    def primitive_pair_distances(self, points: Tensor, primitives: Tensor, link_transforms: Tensor) -> Tensor:
+        """points (B, K, 3), primitive indices (B, K), link transforms (B, L, 4, 4) → (B, K)
+        signed distance of each point to its own primitive."""
+        Tm = link_transforms[:, self.primitive_links] @ self._prim_origins  # (B, M, 4, 4)
+        T = torch.gather(Tm, 1, primitives[..., None, None].expand(-1, -1, 4, 4))  # (B, K, 4, 4)
+        R, t = T[..., :3, :3], T[..., :3, 3]
+        local = ((points - t)[..., None, :] @ R)[..., 0, :]  # Rᵀ(p − t), (B, K, 3)
+        b, k = primitives.shape
+        flat = primitives.reshape(-1)
+        d = local_signed_distance(self._prim_kinds[flat], self._prim_dims[flat], local.reshape(-1, 1, 3))
+        return d.reshape(b, k)
 
     def keypoint_link(self, keypoint: str) -> str | None:
         return self.link_names[int(self._kp_links[self.keypoint_names.index(keypoint)])]
@@ -243,12 +255,12 @@ class ArticulatedHand(HandModel):
 
         Links joined by fixed joints count as one rigid body (:attr:`link_bodies`).
         """
-        d = self._primitive_distances(state.keypoints, state.link_transforms)  # (B, M, K)
+        d = self.primitive_distances(state.keypoints, state.link_transforms)  # (B, M, K)
         body = torch.as_tensor(self.link_bodies, dtype=torch.long, device=self.device)
-        own = body[self._prim_links][:, None] == body[self._kp_links][None, :]  # (M, K)
+        own = body[self.primitive_links][:, None] == body[self._kp_links][None, :]  # (M, K)
         return torch.where(own, d, torch.full_like(d, float("inf"))).min(dim=1).values
 
     def signed_distance(self, state: HandState, points: Tensor) -> Tensor:
         if points.ndim == 2:
             points = points[None].expand(state.batch_size, -1, -1)
-        return self._primitive_distances(points, state.link_transforms).min(dim=1).values
+        return self.primitive_distances(points, state.link_transforms).min(dim=1).values

@@ -538,7 +538,7 @@ def _palm_and_tips(guess: HandGuess, facts: UrdfFacts, left: bool) -> None:
             normal = flex["thumb"] - finger * (flex["thumb"] @ finger)
         normal /= np.linalg.norm(normal)
     # centre: the palm surface point facing the normal nearest the palm's centroid (across the palm)
-    on_palm = (hand._surf_links == idx[guess.palm_link]).numpy()
+    on_palm = (hand.surface_links == idx[guess.palm_link]).numpy()
     pts = state.surface_points[0].numpy()[on_palm]
     nrm = state.surface_normals[0].numpy()[on_palm]
     c0 = pts.mean(0)

@@ -24,7 +24,9 @@ prismatic ones). Files address joints by name (:meth:`HandModel.joints_to_dict`)
 from __future__ import annotations
 
 import abc
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 from typing import Literal, Mapping, Sequence
 
@@ -175,6 +177,51 @@ class HandModel(abc.ABC):
         """Path of a URDF describing this hand for simulators, or None if it has none."""
         return None
 
+    def export_urdf(self, directory: str | os.PathLike) -> Path | None:
+        """Write a URDF of this hand into ``directory`` and return the file's path, for a hand
+        without a URDF of its own (:meth:`urdf_path` is None) that a physics simulator can
+        still load; None when the hand cannot be written as a URDF (the default).
+
+        The exported URDF may have other joints than :attr:`joint_names` (MANO writes three
+        Euler joints per axis-angle joint); :meth:`urdf_joint_values` gives their values.
+        """
+        return None
+
+    def urdf_joint_values(self, joints: Tensor) -> dict[str, float]:
+        """(D,) joint values → the value of every moving joint of the simulated URDF, by name.
+
+        The default is the hand's own joints (:meth:`joints_to_dict`); a URDF hand adds its
+        mimic joints, a hand with an exported URDF converts to that URDF's joints.
+        """
+        return self.joints_to_dict(joints)
+
+    # ------------------------------------------------------------------ collision primitives
+    #: (M,) int64 index in ``link_names`` of the link carrying each collision primitive, for a
+    #: hand whose collision geometry is primitives on rigid links; None otherwise
+    primitive_links: Tensor | None = None
+    #: (P,) int64 index in ``link_names`` of the link carrying each surface sample point, for a
+    #: hand made of rigid links; None otherwise
+    surface_links: Tensor | None = None
+
+    @property
+    def has_link_primitives(self) -> bool:
+        """Whether the hand's collision geometry is primitives on links whose surface points are
+        known per link: the capability the self-penetration term needs (every
+        :class:`~cmt_core.hands.articulated.ArticulatedHand` has it)."""
+        return self.primitive_links is not None and self.surface_links is not None
+
+    def primitive_distances(self, points: Tensor, link_transforms: Tensor) -> Tensor:
+        """(B, N, 3) world points, (B, L, 4, 4) link transforms → (B, M, N) signed distance
+        (metres) of every point to every collision primitive; for hands with
+        :attr:`has_link_primitives`."""
+        raise NotImplementedError(f"{self.name}: its collision geometry is not primitives on links")
+
+    def primitive_pair_distances(self, points: Tensor, primitives: Tensor, link_transforms: Tensor) -> Tensor:
+        """(B, K, 3) world points, (B, K) primitive indices, (B, L, 4, 4) link transforms →
+        (B, K) signed distance of each point to its own primitive; for hands with
+        :attr:`has_link_primitives`."""
+        raise NotImplementedError(f"{self.name}: its collision geometry is not primitives on links")
+
     # ------------------------------------------------------------------ derived
     @property
     def num_joints(self) -> int:
@@ -197,6 +244,12 @@ class HandModel(abc.ABC):
     @property
     def parts_present(self) -> list[int]:
         return [int(i) for i in torch.nonzero(self.part_mask.cpu()).flatten()]
+
+    def palm_vectors(self) -> tuple[Tensor, Tensor, Tensor]:
+        """:attr:`palm` as (3,) tensors on the hand's device and dtype: centre (m), normal, finger."""
+        kw = dict(dtype=self.dtype, device=self.device)
+        return (torch.tensor(self.palm.centre, **kw), torch.tensor(self.palm.normal, **kw),
+                torch.tensor(self.palm.finger, **kw))
 
     def to(self, device: str | torch.device) -> "HandModel":
         """Move every tensor attribute to ``device`` (in place) and return self."""

@@ -170,6 +170,10 @@ class URDFHand(ArticulatedHand):
         full = self.expand_joints(joints.reshape(1, -1))[0]
         return dict(zip(self.full_joint_names, full.tolist()))
 
+    def urdf_joint_values(self, joints: Tensor) -> dict[str, float]:
+        """(D,) actuated values → every URDF joint by name (:meth:`full_joint_dict`)."""
+        return self.full_joint_dict(joints)
+
     def link_transforms(self, pose: Tensor) -> Tensor:
         root = self.root_transform(pose)
         full = self.expand_joints(pose[:, 9:])

@@ -218,7 +218,7 @@ def _check_thickness(vertices: np.ndarray, what: str) -> None:
         )
 
 
-def _prepare_mesh(mesh, what: str, scale: float):
+def prepare_mesh(mesh, what: str, scale: float):
     """Validated, scaled, outward-wound copy of a trimesh.Trimesh (raises MeshError)."""
     import trimesh
 
@@ -356,7 +356,7 @@ class ObjectCloud:
 
         scale = _check_scale(scale)
         what = f"object {Path(source).name!r}" if source else "the object mesh"
-        mesh = _prepare_mesh(mesh, what, scale)
+        mesh = prepare_mesh(mesh, what, scale)
         n_points = int(n_points)
         if n_points < 1:
             raise MeshError(f"n_points must be positive, got {n_points}")
@@ -410,7 +410,7 @@ class ObjectCloud:
                     f"{what} has {int((length < 1e-9).sum())} zero-length normals; fix them or omit normals"
                 )
             normals = normals / length[:, None]
-            # the divergence check of _prepare_mesh, on points: inward normals are flipped
+            # the divergence check of prepare_mesh, on points: inward normals are flipped
             if float((normals * (points - points.mean(0))).sum()) < 0:
                 normals = -normals
         else:

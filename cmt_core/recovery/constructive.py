@@ -7,22 +7,30 @@ without sinking into it. Only :class:`HandModel` is used, so it works for every 
 
 from __future__ import annotations
 
+import weakref
+
 import torch
 from torch import Tensor
 
 from ..hands.model import HandModel
-from .init import _palm, frame_from_axes
+from ..rotations import frame_from_axes
+
+
+_FLAT_JOINTS: "weakref.WeakKeyDictionary[HandModel, Tensor]" = weakref.WeakKeyDictionary()
 
 
 def flat_joints(hand: HandModel, steps: int = 60, lr: float = 0.05) -> Tensor:
     """(D,) joints that put every fingertip in the palm plane: a flat hand for sliding in.
 
-    Found once per hand by a few gradient steps from the open pose (cached on the hand).
+    Found once per hand object by a few gradient steps from the open pose, and kept while
+    the hand lives (moved along when the hand moves to another device).
     """
-    cached = getattr(hand, "_flat_joints", None)
+    cached = _FLAT_JOINTS.get(hand)
     if cached is not None:
+        if cached.device != hand.device or cached.dtype != hand.dtype:
+            cached = _FLAT_JOINTS[hand] = cached.to(hand.device, hand.dtype)
         return cached
-    c, n, _ = _palm(hand)
+    c, n, _ = hand.palm_vectors()
     joints = hand.open_joints[None].clone().requires_grad_(True)
     root = hand.make_pose(batch_size=1)[:, :9]
     opt = torch.optim.Adam([joints], lr=lr)
@@ -35,7 +43,7 @@ def flat_joints(hand: HandModel, steps: int = 60, lr: float = 0.05) -> Tensor:
         with torch.no_grad():
             joints.copy_(hand.clamp_joints(joints))
     flat = joints.detach()[0]
-    hand._flat_joints = flat
+    _FLAT_JOINTS[hand] = flat
     return flat
 
 
@@ -56,7 +64,7 @@ def place_palm(
     orthogonal to the approach). The hand stops when its palm comes within ``clearance``
     of the object, or just before any other point of it would sink into the object.
     """
-    c, n, f = _palm(hand)
+    c, n, f = hand.palm_vectors()
     world = frame_from_axes(-approach, roll_axis)
     local = frame_from_axes(n[None], f[None])[0]
     rot = world @ local.T

@@ -11,22 +11,13 @@ import torch
 from torch import Tensor
 
 from ..hands.model import HandModel
-from ..rotations import axis_angle_to_matrix, kabsch
+from ..rotations import axis_angle_to_matrix, frame_from_axes, kabsch
 
 
 def _open_part_centres(hand: HandModel) -> Tensor:
     """(J, 3) part centres of the open hand in its root frame."""
     with torch.no_grad():
         return hand.forward(hand.make_pose(batch_size=1)).part_centres[0]
-
-
-def _palm(hand: HandModel):
-    kw = dict(dtype=hand.dtype, device=hand.device)
-    return (
-        torch.tensor(hand.palm.centre, **kw),
-        torch.tensor(hand.palm.normal, **kw),
-        torch.tensor(hand.palm.finger, **kw),
-    )
 
 
 def kabsch_init(hand: HandModel, centres: Tensor, valid: Tensor, standoff: float = 0.02) -> tuple[Tensor, Tensor]:
@@ -42,7 +33,7 @@ def kabsch_init(hand: HandModel, centres: Tensor, valid: Tensor, standoff: float
     ok = present.sum(-1) >= 3
     w = present.to(hand.dtype) + 1e-6 * (~present).to(hand.dtype)
     rot, trans = kabsch(own, centres, w)
-    _, normal, _ = _palm(hand)
+    _, normal, _ = hand.palm_vectors()
     trans = trans - standoff * (rot @ normal)
     return hand.make_pose(trans, rot), ok
 
@@ -87,15 +78,6 @@ def fit_part_centres(
     return torch.cat([t, r, q], dim=-1).detach()
 
 
-def frame_from_axes(normal: Tensor, finger: Tensor) -> Tensor:
-    """(B, 3) palm normal and finger direction (world) → (B, 3, 3) with columns (f, n × f... )."""
-    n = torch.nn.functional.normalize(normal, dim=-1)
-    f = finger - (finger * n).sum(-1, keepdim=True) * n
-    f = torch.nn.functional.normalize(f, dim=-1)
-    s = torch.cross(n, f, dim=-1)
-    return torch.stack([f, n, s], dim=-1)
-
-
 def approach_init(
     hand: HandModel,
     points: Tensor,
@@ -125,7 +107,7 @@ def approach_init(
     # roll the finger axis about the approach axis
     finger = axis_angle_to_matrix(mean_n * rolls[:, None]) @ axis[..., None]
     world = frame_from_axes(-mean_n, finger[..., 0])  # columns: finger, palm normal, side
-    c, n, f = _palm(hand)
+    c, n, f = hand.palm_vectors()
     local = frame_from_axes(n[None], f[None])[0]
     rot = world @ local.T
     reach = _finger_reach(hand)
@@ -138,7 +120,7 @@ def _finger_reach(hand: HandModel) -> float:
     """How far the open fingertips stand out in front of the palm (m, ≥ 0)."""
     with torch.no_grad():
         tips = hand.forward(hand.make_pose(batch_size=1)).fingertips[0]
-    c, n, _ = _palm(hand)
+    c, n, _ = hand.palm_vectors()
     return float(((tips - c) @ n).clamp_min(0).mean())
 
 
@@ -148,7 +130,7 @@ def perturb(pose: Tensor, hand: HandModel, rot_std: float, trans_std: float, gen
     t, r, q = hand.split_pose(pose)
     aa = torch.randn(b, 3, generator=generator, dtype=pose.dtype).to(pose.device) * rot_std
     dr = axis_angle_to_matrix(aa)
-    c, _, _ = _palm(hand)
+    c, _, _ = hand.palm_vectors()
     centre = (r @ c) + t
     r2 = dr @ r
     t2 = centre - (r2 @ c) + torch.randn(b, 3, generator=generator, dtype=pose.dtype).to(pose.device) * trans_std
@@ -169,8 +151,8 @@ def palm_aligned_pose(source: HandModel, source_pose: Tensor, target: HandModel)
     """
     _, rs, _ = source.split_pose(source_pose)
     ts = source_pose[:, :3]
-    cs, ns, fs = (x.to(source_pose) for x in _palm(source))
-    ct, nt, ft = _palm(target)
+    cs, ns, fs = (x.to(source_pose) for x in source.palm_vectors())
+    ct, nt, ft = target.palm_vectors()
     world = frame_from_axes((rs @ ns), (rs @ fs))
     local = frame_from_axes(nt[None], ft[None])[0]
     rot = (world @ local.T).to(target.dtype)

@@ -90,7 +90,7 @@ def huber(d: Tensor, delta: float = HUBER_DELTA) -> Tensor:
     return torch.where(a < delta, 0.5 * a * a / delta, a - 0.5 * delta)
 
 
-def _median_spacing(points: Tensor) -> float:
+def median_spacing(points: Tensor) -> float:
     """Median distance (m) from each of (N, 3) samples to its nearest other sample."""
     if points.shape[0] < 2:
         return 0.0
@@ -149,7 +149,7 @@ class SynthesisEnergy:
         self.allowed = self.region.allowed_points
         self.disallowed = self.region.disallowed_points
         self._allowed_tree = _tree(self.allowed)
-        self.pull_tolerance = _median_spacing(self.allowed)
+        self.pull_tolerance = median_spacing(self.allowed)
         self._disallowed_tree = _tree(self.disallowed)
         self._object_tree = _tree(self.object_points)
         self.candidates = candidates

@@ -25,17 +25,12 @@ import torch
 from torch import Tensor
 
 from ..hands.model import HandModel
-from ..recovery.init import frame_from_axes
+from ..rotations import frame_from_axes
 from .region import TaskRegion
 
 LOCAL_RADIUS = 0.03  #: m, neighbourhood of the target point: local long axis and aim point
 ROLL_NOISE = 0.3  #: rad
 SLIDE_STEPS = 24  #: distances tried by :func:`slide_in`
-
-
-def _palm(hand: HandModel) -> tuple[Tensor, Tensor, Tensor]:
-    kw = dict(dtype=hand.dtype, device=hand.device)
-    return (torch.tensor(hand.palm.centre, **kw), torch.tensor(hand.palm.normal, **kw), torch.tensor(hand.palm.finger, **kw))
 
 
 def _perturb(v: Tensor, std: float, g: torch.Generator) -> Tensor:
@@ -92,7 +87,7 @@ def slide_in(hand: HandModel, poses: Tensor, approach: Tensor, sdf, points: Tens
     b = poses.shape[0]
     with torch.no_grad():
         open_state = hand.forward(hand.make_pose(batch_size=1))
-        c, _, _ = _palm(hand)
+        c, _, _ = hand.palm_vectors()
         reach = float((open_state.surface_points[0] - c).norm(dim=-1).max())
         dists = torch.linspace(reach + 0.05, 0.0, SLIDE_STEPS, dtype=hand.dtype, device=hand.device)
         k = len(dists)
@@ -124,7 +119,7 @@ def initial_poses(
     """(B, 9 + D) restarts facing the allowed region (see the module docstring)."""
     region = region.to(hand.device, hand.dtype)
     target, approach, finger = approach_frames(region, batch, approach_noise, generator)
-    c, n, f = _palm(hand)
+    c, n, f = hand.palm_vectors()
     world = frame_from_axes(-approach, finger)
     local = frame_from_axes(n[None], f[None])[0]
     rot = world @ local.T

@@ -6,9 +6,10 @@ gradients and keeps, per grasp, the ``active`` pairs of least distance; the diff
 evaluation between refreshes touches only those. The optimiser refreshes every few steps;
 :meth:`max_depth` (used by the filters) always evaluates every pair.
 
-Self-penetration is a capability, not a class check: a hand offers it when it exposes
-collision primitives per link (``primitives``, ``_prim_links``, ``_prim_kinds``,
-``_prim_dims``, ``_prim_origins``, ``_surf_links``), as
+Self-penetration is a capability, not a class check: a hand offers it when its collision
+geometry is primitives on links (:attr:`HandModel.has_link_primitives
+<cmt_core.hands.model.HandModel.has_link_primitives>`: ``primitive_links``,
+``surface_links``, ``primitive_distances``, ``primitive_pair_distances``), as every
 :class:`~cmt_core.hands.articulated.ArticulatedHand` does. :func:`self_collision_for` returns
 None for any other hand and the energy skips the term. Adjacency (which link pairs may touch)
 is measured like MoveIt's "adjacent / always in collision" matrix: at the open pose, links
@@ -25,27 +26,7 @@ import torch
 from torch import Tensor
 
 from ..hands.model import HandModel, HandState
-from ..hands.primitives import farthest_point_indices, local_signed_distance
-
-_PRIMITIVE_ATTRS = ("primitives", "_primitive_distances", "_prim_links", "_prim_kinds", "_prim_dims", "_prim_origins", "_surf_links", "link_names")
-
-
-def has_primitives(hand) -> bool:
-    """Whether ``hand`` exposes per-link collision primitives (the capability used here)."""
-    return all(hasattr(hand, a) for a in _PRIMITIVE_ATTRS)
-
-
-def primitive_pair_distance(hand, links: Tensor, points: Tensor, prims: Tensor) -> Tensor:
-    """Signed distance of points (B, K, 3) to chosen primitives (B, K) → (B, K)."""
-    Tm = links[:, hand._prim_links] @ hand._prim_origins  # (B, M, 4, 4)
-    T = torch.gather(Tm, 1, prims[..., None, None].expand(-1, -1, 4, 4))  # (B, K, 4, 4)
-    R, t = T[..., :3, :3], T[..., :3, 3]
-    local = ((points - t)[..., None, :] @ R)[..., 0, :]  # Rᵀ(p − t), (B, K, 3)
-    b, k = prims.shape
-    flat = prims.reshape(-1)
-    d = local_signed_distance(hand._prim_kinds[flat], hand._prim_dims[flat], local.reshape(-1, 1, 3))
-    return d.reshape(b, k)
-
+from ..hands.primitives import farthest_point_indices
 
 class ObjectInHand:
     """Σ ReLU(−φ(o)) over object samples o (N, 3) inside the hand, per grasp (B,)."""
@@ -53,15 +34,15 @@ class ObjectInHand:
     def __init__(self, hand: HandModel, object_points: Tensor, active: int = 96):
         self.hand = hand
         self.points = object_points
-        self.active = int(min(active, object_points.shape[0] * (len(hand._prim_links) if has_primitives(hand) else 1)))
+        self.active = int(min(active, object_points.shape[0] * (len(hand.primitive_links) if hand.has_link_primitives else 1)))
         self._pairs: tuple[Tensor, Tensor] | None = None
 
     def refresh(self, state: HandState) -> None:
         with torch.no_grad():
             b = state.batch_size
-            if has_primitives(self.hand) and state.link_transforms is not None:
+            if self.hand.has_link_primitives and state.link_transforms is not None:
                 pts = self.points[None].expand(b, -1, -1)
-                d = self.hand._primitive_distances(pts, state.link_transforms)  # (B, M, N)
+                d = self.hand.primitive_distances(pts, state.link_transforms)  # (B, M, N)
                 n = d.shape[-1]
                 idx = d.flatten(1).topk(self.active, largest=False).indices
                 self._pairs = (idx % n, idx // n)
@@ -78,7 +59,7 @@ class ObjectInHand:
         if prims is None:
             d = self.hand.signed_distance(state, pts)
         else:
-            d = primitive_pair_distance(self.hand, state.link_transforms, pts, prims)
+            d = self.hand.primitive_pair_distances(pts, prims, state.link_transforms)
         return torch.relu(-d).sum(-1)
 
     def max_depth(self, state: HandState) -> Tensor:
@@ -99,7 +80,7 @@ class SelfCollision:
 
     def _all(self, state: HandState) -> Tensor:
         pts = state.surface_points[:, self.points]
-        d = self.hand._primitive_distances(pts, state.link_transforms)  # (B, M, Q)
+        d = self.hand.primitive_distances(pts, state.link_transforms)  # (B, M, Q)
         return torch.where(self.mask[None], d, torch.full_like(d, float("inf")))
 
     def refresh(self, state: HandState) -> None:
@@ -115,7 +96,7 @@ class SelfCollision:
             self.refresh(state)
         point_idx, prims = self._pairs
         pts = torch.gather(state.surface_points, 1, point_idx[..., None].expand(-1, -1, 3))
-        d = primitive_pair_distance(self.hand, state.link_transforms, pts, prims)
+        d = self.hand.primitive_pair_distances(pts, prims, state.link_transforms)
         return torch.relu(-d).sum(-1)
 
     def max_depth(self, state: HandState) -> Tensor:
@@ -126,16 +107,16 @@ class SelfCollision:
 
 def self_collision_for(hand: HandModel, num_points: int = 192, adjacency_gap: float = 0.004, seed: int = 0, active: int = 64) -> SelfCollision | None:
     """A :class:`SelfCollision` for ``hand``, or None when the hand has no primitives."""
-    if not has_primitives(hand):
+    if not hand.has_link_primitives:
         return None
     with torch.no_grad():
         state = hand.forward(hand.make_pose(batch_size=1))
         if state.link_transforms is None:
             return None
         pts = state.surface_points
-        d = hand._primitive_distances(pts, state.link_transforms)[0]  # (M, P)
-    prim_link = hand._prim_links  # (M,)
-    point_link = hand._surf_links  # (P,)
+        d = hand.primitive_distances(pts, state.link_transforms)[0]  # (M, P)
+    prim_link = hand.primitive_links  # (M,)
+    point_link = hand.surface_links  # (P,)
     L = len(hand.link_names)
     # closest approach of link a's points to link b's primitives, both directions
     gap = torch.full((L, L), float("inf"), dtype=d.dtype, device=d.device)

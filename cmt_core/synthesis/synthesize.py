@@ -39,7 +39,7 @@ from ..hands.model import HandModel
 from ..maps.contact import aligned_distance, contact_from_distance
 from .config import SynthesisConfig
 from .contacts import contact_candidates, initial_contacts, propose_switch
-from .energy import SynthesisEnergy, _median_spacing
+from .energy import SynthesisEnergy, median_spacing
 from .errors import SynthesisError
 from .init import initial_poses
 from .region import TaskRegion
@@ -153,7 +153,7 @@ class GraspSynthesis:
         region = TaskRegion(region.points, q.normal.detach().cpu().to(torch.float32), region.labels, region.part_names,
                             region.allowed_parts, region.allowed, region.approach)
         self.region = region
-        self.region_spacing = _median_spacing(region.points)
+        self.region_spacing = median_spacing(region.points)
         self.candidates = contact_candidates(hand, cfg.contact_region, minimum=cfg.contacts)
         gen = torch.Generator().manual_seed(0)
         n_obj = min(cfg.object_points, obj.num_points)

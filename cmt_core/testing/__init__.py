@@ -254,3 +254,36 @@ class HandContractTests:
         assert robot is not None, "SAPIEN could not load the URDF"
         names = {j.get_name() for j in robot.get_active_joints()}
         assert set(hand.joint_names) <= names
+
+    def test_urdf_joint_values_name_the_simulated_urdf(self, hand, tmp_path):
+        """The joints a simulator drives (:meth:`HandModel.urdf_joint_values`) are the moving
+        joints of the URDF it loads: the hand's own, or the one it exports."""
+        path = hand.urdf_path() or hand.export_urdf(tmp_path)
+        if path is None:
+            pytest.skip("hand has no URDF and exports none")
+        yourdfpy = pytest.importorskip("yourdfpy")
+        robot = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
+        values = hand.urdf_joint_values(hand.open_joints)
+        assert set(values) <= set(robot.actuated_joint_names) | set(robot.joint_names)
+        assert set(robot.actuated_joint_names) <= set(values), "URDF joints the simulator would leave undriven"
+        assert all(isinstance(v, float) and v == v for v in values.values())
+
+    # ------------------------------------------------------------------ collision primitives
+    def test_link_primitives_agree_with_signed_distance(self, hand):
+        """A hand with primitives on links (:attr:`HandModel.has_link_primitives`) measures
+        the same distances per primitive, per pair and as a whole."""
+        if not hand.has_link_primitives:
+            pytest.skip("hand has no collision primitives on links")
+        state = hand.forward(random_pose(hand, 2, seed=9))
+        assert hand.surface_links.shape == (hand.num_surface_points,)
+        links = state.link_transforms.shape[1]
+        assert int(hand.surface_links.min()) >= 0 and int(hand.surface_links.max()) < links
+        assert int(hand.primitive_links.min()) >= 0 and int(hand.primitive_links.max()) < links
+        g = torch.Generator().manual_seed(4)
+        pts = state.surface_points.detach() + 0.01 * torch.randn(state.surface_points.shape, generator=g, dtype=hand.dtype).to(hand.device)
+        d = hand.primitive_distances(pts, state.link_transforms)  # (B, M, P)
+        assert d.shape == (2, hand.primitive_links.shape[0], pts.shape[1])
+        assert torch.allclose(d.min(dim=1).values, hand.signed_distance(state, pts), atol=1e-6)
+        prims = torch.randint(d.shape[1], pts.shape[:2], generator=g).to(hand.device)
+        pair = hand.primitive_pair_distances(pts, prims, state.link_transforms)
+        assert torch.allclose(pair, torch.gather(d, 1, prims[:, None]).squeeze(1), atol=1e-5)

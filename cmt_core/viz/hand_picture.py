@@ -14,7 +14,7 @@ import torch
 
 from ..parts import PART_NAMES
 from .colours import PART_COLOURS
-from .pictures import _figure, _part_key, _save
+from .pictures import draw_part_key, new_figure, save_figure
 
 
 def open_pose_geometry(hand) -> dict:
@@ -40,7 +40,7 @@ def save_hand_picture(hand, path: str | Path) -> Path:
     finger = np.asarray(hand.palm.finger, dtype=np.float64)
     lateral = np.cross(finger, normal)
     views = [("facing the palm", lateral, finger, normal), ("from the side", normal, finger, -lateral)]
-    fig = _figure(8.0, 4.6)
+    fig = new_figure(8.0, 4.6)
     grid = fig.add_gridspec(2, 2, height_ratios=[6, 1], left=0.04, right=0.98, top=0.9, bottom=0.02, wspace=0.08)
     fig.suptitle(f"{hand.name}: open pose, parts coloured; keypoints black; palm normal red, finger blue", fontsize=8)
     pts, kps = geo["points"], geo["keypoints"]
@@ -59,8 +59,8 @@ def save_hand_picture(hand, path: str | Path) -> Path:
         ax.set_aspect("equal")
         ax.set_title(title, fontsize=7)
         ax.tick_params(labelsize=5)
-    _part_key(fig.add_subplot(grid[1, :]), hand.parts_present)
-    return _save(fig, path)
+    draw_part_key(fig.add_subplot(grid[1, :]), hand.parts_present)
+    return save_figure(fig, path)
 
 
 def position_rows(hand) -> list[dict]:

@@ -80,13 +80,15 @@ def _cull(layer: _Layer, camera: Camera) -> _Layer:
 
 
 # ----------------------------------------------------------------------------- figures
-def _figure(width: float, height: float):
+def new_figure(width: float, height: float):
+    """A matplotlib figure of ``width`` × ``height`` inches at the pictures' resolution (no pyplot state)."""
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), dpi=DPI)
 
 
-def _save(fig, path: str | os.PathLike) -> Path:
+def save_figure(fig, path: str | os.PathLike) -> Path:
+    """Write ``fig`` as a PNG on white to ``path`` (its folder made if missing); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI, facecolor="white")
@@ -156,7 +158,8 @@ def _contact_key(fig, ax, label: str = "contact") -> None:
     bar.set_label(label, fontsize=7, labelpad=1)
 
 
-def _part_key(ax, parts: Sequence[int], note: str | None = None) -> None:
+def draw_part_key(ax, parts: Sequence[int], note: str | None = None) -> None:
+    """A legend of the canonical ``parts`` in their colours on axes ``ax`` (``note`` below it)."""
     from matplotlib.lines import Line2D
 
     ax.set_axis_off()
@@ -228,7 +231,7 @@ def _map_row(fig, scene_axes, key_axes, points, contact, part, direction, camera
         key_axes[1].set_axis_off()
     else:
         _draw_points(fig, ax_p, [_Layer(points, fade(part_colours(part), contact), normals)], camera, window)
-        _part_key(key_axes[1], _touched_parts(part, contact))
+        draw_part_key(key_axes[1], _touched_parts(part, contact))
     if direction is None:
         _no_map(ax_d, "direction")
         key_axes[2].set_axis_off()
@@ -307,11 +310,11 @@ def save_map_figure(
     """
     points, contact, part, direction = _check_maps(points, contact, part, direction)
     normals = None if normals is None else _array(normals, "normals", (3,), len(points))
-    fig = _figure(3 * PANEL_INCHES, PANEL_INCHES + KEY_INCHES + TITLE_INCHES)
+    fig = new_figure(3 * PANEL_INCHES, PANEL_INCHES + KEY_INCHES + TITLE_INCHES)
     scenes, keys = _grid(fig, 1, 3, top=TITLE_INCHES)
     _map_row(fig, scenes[0], keys[0], points, contact, part, direction, Camera.view(view), normals)
     _suptitle(fig, title or f"maps on {len(points)} points")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def save_transfer_figure(
@@ -338,7 +341,7 @@ def save_transfer_figure(
         nrm = None if d.get("normals") is None else _array(d["normals"], "normals", (3,), len(pts))
         rows.append((str(d.get("name") or default), pts, c, p, dr, nrm))
     label_inches = 0.3
-    fig = _figure(3 * PANEL_INCHES + label_inches, 2 * (PANEL_INCHES + KEY_INCHES) + TITLE_INCHES)
+    fig = new_figure(3 * PANEL_INCHES + label_inches, 2 * (PANEL_INCHES + KEY_INCHES) + TITLE_INCHES)
     scenes, keys = _grid(fig, 2, 3, top=TITLE_INCHES, left=label_inches)
     for r, (name, pts, c, p, dr, nrm) in enumerate(rows):
         _map_row(fig, scenes[r], keys[r], pts, c, p, dr, camera, nrm)
@@ -346,7 +349,7 @@ def save_transfer_figure(
         fig.text(0.5 * label_inches / fig.get_figwidth(), (pos.y0 + pos.y1) / 2, name, rotation=90,
                  ha="center", va="center", fontsize=9, weight="bold")
     _suptitle(fig, title or "contact map transfer")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def posed_hand_points(hand, pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -391,7 +394,7 @@ def save_grasp_figure(
         raise ValueError("views must name at least one view")
     cameras = [Camera.view(v) for v in views]
     obj_rgb = np.tile(OBJECT_GREY, (len(obj), 1)) if contact is None else contact_colours(contact)
-    fig = _figure(len(views) * PANEL_INCHES, PANEL_INCHES + KEY_INCHES + TITLE_INCHES)
+    fig = new_figure(len(views) * PANEL_INCHES, PANEL_INCHES + KEY_INCHES + TITLE_INCHES)
     scenes, keys = _grid(fig, 1, len(views), top=TITLE_INCHES)
     for i, (ax, cam) in enumerate(zip(scenes[0], cameras)):
         layers = [_Layer(obj, obj_rgb, normals), _Layer(hand_pts, part_colours(hand_parts), hand_nrm)]
@@ -401,7 +404,7 @@ def save_grasp_figure(
         name = views[i] if isinstance(views[i], str) else f"elev {cam.elev:g}°, azim {cam.azim:g}°"
         ax.set_title(name, fontsize=8, pad=2)
     parts = sorted({int(p) for p in np.unique(hand_parts)})
-    _part_key(keys[0][0], parts, note=f"{hand.name}: {len(parts)} parts")
+    draw_part_key(keys[0][0], parts, note=f"{hand.name}: {len(parts)} parts")
     if contact is not None and len(views) > 1:
         _contact_key(fig, keys[0][1], "object contact")
     for ax in keys[0][1 if contact is None else 2:]:
@@ -409,4 +412,4 @@ def save_grasp_figure(
     if contact is None and len(views) > 1:
         keys[0][1].set_axis_off()
     _suptitle(fig, title or f"{hand.name} grasp")
-    return _save(fig, path)
+    return save_figure(fig, path)

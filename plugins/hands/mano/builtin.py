@@ -316,6 +316,10 @@ class ManoBuiltinHand(ManoHandMixin, ArticulatedHand):
 
         return axis_angle_to_euler_targets(joints)
 
+    def urdf_joint_values(self, joints: Tensor) -> dict[str, float]:
+        """(45,) axis-angle joint values → every joint of :meth:`export_urdf`'s URDF by name."""
+        return {name: float(v.reshape(-1)[0]) for name, v in self.urdf_joint_targets(joints.reshape(1, -1)).items()}
+
     def describe(self) -> dict:
         out = super().describe()
         out["betas"] = self.betas.cpu().tolist()

@@ -74,6 +74,7 @@ A grasp whose penetration exceeds ``max_penetration`` fails every trial anyway; 
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -163,22 +164,19 @@ class SapienSimulator(GraspSimulator):
         """(mounted URDF, root link) of ``hand``, exporting a URDF when the hand has none."""
         urdf = hand.urdf_path()
         if urdf is None:
-            export = getattr(hand, "export_urdf", None)
-            if export is None:
-                raise RuntimeError(
-                    f"hand {hand.name!r} has no URDF (urdf_path() is None) and no export_urdf(dir); "
-                    "it cannot be simulated in SAPIEN (use --simulator geometry)"
-                )
             key = f"export:{hand.name}:{id(hand)}"
             if key not in self._mounts:
                 out = Path(tempfile.mkdtemp(prefix=f"cmt_{hand.name}_urdf_"))
-                got = export(out)
-                path = Path(got) if got is not None else None
-                if path is None or path.is_dir():
-                    found = sorted((path or out).glob("*.urdf"))
-                    if not found:
-                        raise RuntimeError(f"{hand.name}.export_urdf({out}) wrote no .urdf file")
-                    path = found[0]
+                got = hand.export_urdf(out)
+                if got is None:
+                    shutil.rmtree(out, ignore_errors=True)
+                    raise RuntimeError(
+                        f"hand {hand.name!r} has no URDF (urdf_path() and export_urdf(dir) are None); "
+                        "it cannot be simulated in SAPIEN (use --simulator geometry)"
+                    )
+                path = Path(got)
+                if not path.is_file():
+                    raise RuntimeError(f"{hand.name}.export_urdf({out}) returned {path}, which is not a URDF file")
                 self._mounts[key] = _mounted(path)
             return self._mounts[key]
         if urdf not in self._mounts:
@@ -471,22 +469,10 @@ def _mounted(path) -> tuple[Path, str]:
 
 
 def urdf_joint_targets(hand, joints: torch.Tensor) -> dict[str, float]:
-    """Every URDF joint's value by name for (D,) joint values of ``hand``.
-
-    URDF hands: ``full_joint_dict`` (mimic joints included). Hands whose simulated URDF is
-    exported with other joints (MANO's three Euler joints per axis-angle joint) provide
-    ``urdf_joint_targets`` (or ``axis_angle_to_euler_targets``): (1, D) → {name: (1,) value}.
-    Otherwise the joints' own names.
-    """
-    joints = joints.detach()
-    if hasattr(hand, "full_joint_dict"):
-        return dict(hand.full_joint_dict(joints))
-    for method in ("urdf_joint_targets", "axis_angle_to_euler_targets"):
-        convert = getattr(hand, method, None)
-        if convert is None:
-            continue
-        out = convert(joints[None])
-        if not isinstance(out, dict):
-            raise TypeError(f"{hand.name}.{method} returned {type(out).__name__}, expected a dict of joint values")
-        return {str(k): float(torch.as_tensor(v).reshape(-1)[0]) for k, v in out.items()}
-    return hand.joints_to_dict(joints)
+    """Every URDF joint's value by name for (D,) joint values of ``hand``
+    (:meth:`~cmt_core.hands.model.HandModel.urdf_joint_values`: a URDF hand's mimic joints
+    included, an exported URDF's own joints for a hand such as MANO)."""
+    out = hand.urdf_joint_values(joints.detach())
+    if not isinstance(out, dict):
+        raise TypeError(f"{hand.name}.urdf_joint_values returned {type(out).__name__}, expected a dict of joint values")
+    return {str(k): float(v) for k, v in out.items()}
