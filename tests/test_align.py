@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from cmt_core.data.categories import generate
 from cmt_core.diffusion import CascadedTransferModel, ModelConfig
 from cmt_core.objects.align import (
+    icp,
     AlignmentError,
     check_rigid,
     estimate_alignment,
@@ -64,6 +65,21 @@ def test_random_rigid_transform_is_undone(mugs, seed):
     assert angle_deg(back[:3, :3]) < 10.0
     assert np.linalg.norm(back[:3, 3]) < 0.005
     assert al.method == "auto" and not al.poor
+
+
+def test_icp_undoes_a_small_rigid_motion(mugs):
+    """Both pairings recover a rotation of 0.1 rad and a 1 cm shift of a cloud onto itself;
+    without translation the fit turns about the origin only."""
+    src = mugs[0].points[:400].double()
+    src = src - src.mean(0)
+    R = torch.as_tensor(Rotation.from_rotvec([0.0, 0.06, 0.08]).as_matrix())
+    t = torch.tensor([0.01, -0.005, 0.002], dtype=torch.float64)
+    dst = src @ R.T + t
+    for symmetric in (True, False):
+        r, tt = icp(src, dst, iterations=40, symmetric=symmetric)
+        assert torch.allclose(r, R, atol=1e-6) and torch.allclose(tt, t, atol=1e-6)
+    r, tt = icp(src, src @ R.T, iterations=40, symmetric=False, translation=False, tolerance=1e-9)
+    assert torch.allclose(r, R, atol=1e-6) and torch.equal(tt, torch.zeros(3, dtype=torch.float64))
 
 
 def test_transformed_cloud_moves_points_normals_and_mesh(mugs):

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from cmt_core import build_registry
-from cmt_core.hands.articulated import ArticulatedHand, _transform_columns
+from cmt_core.hands.articulated import ArticulatedHand, transform_columns
 from cmt_core.sparse import SparseProduct, csr_pair
 from cmt_core.testing import load_registered_hand, random_pose
 
@@ -20,7 +20,7 @@ def test_points_and_gradients_match_the_coo_product(name):
     pose = random_pose(hand, 6, seed=5).requires_grad_(True)
     T = hand.link_transforms(pose)
     b = T.shape[0]
-    columns = _transform_columns(T)
+    columns = transform_columns(T)
     weights = torch.randn(hand._point_map.shape[0], 3 * b, generator=torch.Generator().manual_seed(0))
     ours = SparseProduct.apply(hand._point_csr, hand._point_csr_t, columns)
     (g_ours,) = torch.autograd.grad((ours * weights).sum(), pose, retain_graph=True)

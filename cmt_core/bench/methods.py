@@ -127,31 +127,21 @@ def _recover(ctx, hand, cloud, maps, grasps: int, samples: int, config, *, use_f
 
 def align_clouds(src: np.ndarray, dst: np.ndarray, iterations: int = 15) -> tuple[np.ndarray, np.ndarray]:
     """Affine map x → L x + t taking cloud ``src`` (M, 3) onto ``dst`` (N, 3): bounding-box
-    centres matched, per-axis extents scaled to ``dst``'s, then rigid ICP (nearest neighbours +
-    Kabsch, ``iterations`` rounds, from the identity: generated instances share a frame).
-    Returns L (3, 3) and t (3,)."""
-    from scipy.spatial import cKDTree
+    centres matched, per-axis extents scaled to ``dst``'s, then ICP rotations about the
+    matched centres (:func:`~cmt_core.objects.align.icp`, each source point to its nearest
+    target point, at most ``iterations`` rounds, from the identity: generated instances
+    share a frame). Returns L (3, 3) and t (3,)."""
+    from ..objects.align import icp
 
     c_s = (src.max(0) + src.min(0)) / 2
     c_d = (dst.max(0) + dst.min(0)) / 2
     ext_s = np.maximum(src.max(0) - src.min(0), 1e-6)
     ext_d = np.maximum(dst.max(0) - dst.min(0), 1e-6)
     S = np.diag(ext_d / ext_s)
-    x = (src - c_s) @ S.T
-    y = dst - c_d
-    R = np.eye(3)
-    tree = cKDTree(y)
-    for _ in range(iterations):
-        cur = x @ R.T
-        _, j = tree.query(cur)
-        a, b = x - x.mean(0), y[j] - y[j].mean(0)
-        u, _, vt = np.linalg.svd(b.T @ a)
-        d = np.sign(np.linalg.det(u @ vt))
-        R_new = u @ np.diag([1.0, 1.0, d]) @ vt
-        if np.allclose(R_new, R, atol=1e-7):
-            break
-        R = R_new
-    L = R @ S
+    x = torch.as_tensor((src - c_s) @ S.T, dtype=torch.float64)
+    y = torch.as_tensor(dst - c_d, dtype=torch.float64)
+    R, _ = icp(x, y, iterations=iterations, symmetric=False, translation=False, tolerance=1e-7)
+    L = R.numpy() @ S
     return L, c_d - L @ c_s
 
 

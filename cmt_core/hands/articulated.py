@@ -38,7 +38,7 @@ class Keypoint:
     fingertip: bool = False
 
 
-def _transform_columns(T: Tensor) -> Tensor:
+def transform_columns(T: Tensor) -> Tensor:
     """(B, L, 4, 4) link transforms → (4L, 3B): row 4l + k, column 3b + i holds T[b, l, i, k],
     the layout the point maps of :class:`ArticulatedHand` multiply."""
     b, L = T.shape[:2]
@@ -203,7 +203,7 @@ class ArticulatedHand(HandModel):
             raise ValueError(f"{self.name}: pose must have shape (B, {self.pose_dim}), got {tuple(pose.shape)}")
         T = self.link_transforms(pose)  # (B, L, 4, 4)
         b = T.shape[0]
-        columns = _transform_columns(T)
+        columns = transform_columns(T)
         out = SparseProduct.apply(self._point_csr, self._point_csr_t, columns)
         out = out.reshape(-1, b, 3).transpose(0, 1)  # (B, P + K + J, 3)
         p, k = self._surf_local.shape[0], self._kp_local.shape[0]
@@ -226,7 +226,7 @@ class ArticulatedHand(HandModel):
         """(B, 9 + D) → (B, J, 3): :meth:`forward`'s part centres without its surface points."""
         T = self.link_transforms(pose)
         b = T.shape[0]
-        return (self._centre_map @ _transform_columns(T)).reshape(-1, b, 3).transpose(0, 1)
+        return (self._centre_map @ transform_columns(T)).reshape(-1, b, 3).transpose(0, 1)
 
     def primitive_distances(self, points: Tensor, link_transforms: Tensor) -> Tensor:
         """points (B, N, 3), link transforms (B, L, 4, 4) → (B, M, N) per-primitive distance."""

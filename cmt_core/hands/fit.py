@@ -48,7 +48,14 @@ import numpy as np
 import torch
 
 from ..errors import DescriptionError
-from .primitives import KIND_CODES, Primitive, farthest_point_indices, local_signed_distance, sample_primitive_surface
+from .primitives import (
+    KIND_CODES,
+    Primitive,
+    farthest_point_indices,
+    local_signed_distance,
+    primitive_origin,
+    sample_primitive_surface,
+)
 
 #: surface samples drawn from each link's meshes
 MESH_SAMPLES = 3000
@@ -124,13 +131,6 @@ def mesh_samples(mesh, count: int = MESH_SAMPLES, seed: int = 0, normals: bool =
     return pts, nrm
 
 
-def _frame(rotation: np.ndarray, centre: np.ndarray) -> tuple[tuple[float, ...], ...]:
-    out = np.eye(4)
-    out[:3, :3] = rotation
-    out[:3, 3] = centre
-    return tuple(tuple(row) for row in out.tolist())
-
-
 def _candidate_axes(pts: np.ndarray) -> list[np.ndarray]:
     """(3, 3) right-handed axis sets (rows) to build candidates in: the link frame's own axes
     (meshes are mostly drawn square to their link), the principal axes of the samples, and
@@ -167,7 +167,7 @@ def _candidates(link: str, pts: np.ndarray) -> list[Primitive]:
         mid = (lo + hi) / 2
         centre = mid @ axes
         ext = np.maximum(hi - lo, 1e-4)
-        out.append(Primitive(link, "box", tuple(float(e) for e in ext), _frame(axes.T, centre)))
+        out.append(Primitive(link, "box", tuple(float(e) for e in ext), primitive_origin(axes.T, centre)))
         for k in range(3):  # local z of the primitive along axis k
             i, j = [a for a in range(3) if a != k]
             rot = np.stack([axes[i], axes[j], axes[k]], axis=1)
@@ -176,13 +176,13 @@ def _candidates(link: str, pts: np.ndarray) -> list[Primitive]:
             radial = np.linalg.norm((local - mid)[:, [i, j]], axis=1)
             for q in RADIUS_PERCENTILES:
                 r = max(float(np.percentile(radial, q)), 1e-4)
-                out.append(Primitive(link, "cylinder", (r, float(ext[k]), 0.0), _frame(rot, centre)))
+                out.append(Primitive(link, "cylinder", (r, float(ext[k]), 0.0), primitive_origin(rot, centre)))
                 if ext[k] - 2 * r > 0 and ext[k] >= ext.max() - 1e-9:
-                    out.append(Primitive(link, "capsule", (r, float(ext[k]) - 2 * r, 0.0), _frame(rot, centre)))
+                    out.append(Primitive(link, "capsule", (r, float(ext[k]) - 2 * r, 0.0), primitive_origin(rot, centre)))
         dist = np.linalg.norm(local - mid, axis=1)
         for q in RADIUS_PERCENTILES:
             out.append(Primitive(link, "sphere", (max(float(np.percentile(dist, q)), 1e-4), 0.0, 0.0),
-                                 _frame(np.eye(3), centre)))
+                                 primitive_origin(np.eye(3), centre)))
     return out
 
 

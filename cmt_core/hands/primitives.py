@@ -55,6 +55,24 @@ class Primitive:
         return np.asarray(self.origin, dtype=np.float64).reshape(4, 4)
 
 
+def primitive_origin(rotation: np.ndarray, centre: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    """A :attr:`Primitive.origin` from a (3, 3) rotation and a (3,) centre in the link frame."""
+    T = np.eye(4)
+    T[:3, :3] = rotation
+    T[:3, 3] = centre
+    return tuple(tuple(float(v) for v in row) for row in T)
+
+
+def frame_z_along(direction: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation whose z axis is ``direction`` (normalised here): the frame of a
+    cylinder or capsule along it."""
+    z = direction / np.linalg.norm(direction)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
 # --------------------------------------------------------------------- signed distance
 def _box(d: Tensor, p: Tensor) -> Tensor:
     q = p.abs() - 0.5 * d

@@ -34,6 +34,7 @@ import torch
 from torch import Tensor
 
 from ..errors import CmtError
+from ..rotations import kabsch, matrix_to_rot6d, rot6d_to_matrix
 
 #: above this relative chamfer residual the fit is reported as poor. Measured against
 #: generated instance 0 of its category: instance 7 of the mug 0.20, bottle 0.10, hammer
@@ -155,25 +156,35 @@ def _candidates(target_centred: np.ndarray, yaw_steps: int) -> np.ndarray:
     return np.stack([y @ _turn_onto_z(u / np.linalg.norm(u)) for u in ups for y in yaws])
 
 
-def _kabsch(src: Tensor, dst: Tensor) -> tuple[Tensor, Tensor]:
-    """Rotation R and translation t minimising |R src + t − dst| over paired (P, 3) points."""
-    cs, cd = src.mean(0), dst.mean(0)
-    h = (src - cs).T @ (dst - cd)
-    u, _, vt = torch.linalg.svd(h)
-    d = torch.sign(torch.det(vt.T @ u.T))
-    r = vt.T @ torch.diag(torch.tensor([1.0, 1.0, float(d)], dtype=src.dtype)) @ u.T
-    return r, cd - r @ cs
+def icp(
+    src: Tensor, dst: Tensor, rotation: Tensor | None = None, iterations: int = 20, *,
+    symmetric: bool = True, translation: bool = True, tolerance: float = 0.0,
+) -> tuple[Tensor, Tensor]:
+    """Point-to-point ICP: rotation R and translation t with R src + t ≈ dst, clouds (P, 3), (Q, 3).
 
-
-def _icp(src: Tensor, dst: Tensor, r: Tensor, iters: int) -> tuple[Tensor, Tensor]:
-    """Point-to-point ICP from rotation ``r`` (symmetric matches); (R, t) with R src + t ≈ dst."""
+    Starts from ``rotation`` (default the identity) and no translation. Each round pairs every
+    moved source point with its nearest target point (and, when ``symmetric``, every target
+    point with its nearest source point) and refits the pairs by
+    :func:`~cmt_core.rotations.kabsch`; without ``translation`` the fitted translation is
+    dropped every round (clouds already centred on each other turn about the origin). It
+    stops after ``iterations`` rounds, or earlier once no entry of the rotation changes by
+    more than ``tolerance`` (when positive).
+    """
+    r = torch.eye(3, dtype=src.dtype) if rotation is None else rotation
     t = torch.zeros(3, dtype=src.dtype)
-    for _ in range(iters):
-        moved = src @ r.T + t
-        d = torch.cdist(moved, dst)
-        fwd = dst[d.argmin(1)]  # each source point's nearest template point
-        bwd = d.argmin(0)  # each template point's nearest source point
-        r, t = _kabsch(torch.cat([src, src[bwd]]), torch.cat([fwd, dst]))
+    for _ in range(iterations):
+        d = torch.cdist(src @ r.T + t, dst)
+        fwd = dst[d.argmin(1)]  # each source point's nearest target point
+        if symmetric:
+            bwd = d.argmin(0)  # each target point's nearest source point
+            r_new, t_new = kabsch(torch.cat([src, src[bwd]]), torch.cat([fwd, dst]))
+        else:
+            r_new, t_new = kabsch(src, fwd)
+        if not translation:
+            t_new = torch.zeros_like(t_new)
+        if tolerance > 0 and bool(((r_new - r).abs() <= tolerance).all()):
+            break
+        r, t = r_new, t_new
     return r, t
 
 
@@ -213,7 +224,7 @@ def estimate_alignment(
     scores = torch.cat([_chamfer(a @ rots[i:i + 48].transpose(1, 2), b) for i in range(0, len(rots), 48)])
     best = None
     for i in scores.argsort()[:refine].tolist():
-        r, t = _icp(a, b, rots[i], icp_iters)
+        r, t = icp(a, b, rots[i], icp_iters)
         s = float(_chamfer((a @ r.T + t)[None], b)[0])
         if best is None or s < best[0]:
             best = (s, r)
@@ -253,8 +264,6 @@ def fit_of(template_points, target_points, matrix, method: str) -> Alignment:
 
 def transform_poses(poses: Tensor, matrix: np.ndarray) -> Tensor:
     """Hand poses (B, 9 + D) moved by the rigid ``matrix`` (4, 4): root rotation and translation."""
-    from ..rotations import matrix_to_rot6d, rot6d_to_matrix
-
     m = torch.as_tensor(matrix, dtype=poses.dtype, device=poses.device)
     r, t = m[:3, :3], m[:3, 3]
     out = poses.clone()
@@ -270,6 +279,7 @@ __all__ = (
     "check_rigid",
     "estimate_alignment",
     "fit_of",
+    "icp",
     "invert_rigid",
     "load_alignment_file",
     "transform_poses",

@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 from torch import Tensor
 
 from ..errors import MeshError
+from ..file_kinds import MESH_SUFFIXES
 from .readers import empty_geometry_error, ply_normals, read_point_file
 from .sdf import GridSDF, ObjectSDF, PointCloudSDF, mesh_sdf
 
@@ -47,7 +48,6 @@ OVERSAMPLE = 4  #: candidates per kept point before farthest-point sampling
 NORMAL_NEIGHBOURS = 16  #: k of the PCA normal estimate for point clouds
 TANGENT_SIN = 0.25  #: an orientation edge must lie within asin(0.25) ≈ 15° of both tangent planes
 
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
 POINT_SUFFIXES = (".npy", ".npz", ".xyz")  #: point clouds; a .ply without faces is one too
 #: scale factors to suggest for a file in other units: millimetres, centimetres, inches
 _UNIT_SCALES = ((0.001, "millimetres"), (0.01, "centimetres"), (0.0254, "inches"))

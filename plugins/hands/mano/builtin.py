@@ -44,18 +44,15 @@ from torch import Tensor
 
 from cmt_core.hands.articulated import ArticulatedHand, Keypoint
 from cmt_core.hands.model import PalmFrame
-from cmt_core.hands.primitives import Primitive
+from cmt_core.hands.primitives import Primitive, frame_z_along, primitive_origin
 from cmt_core.rotations import axis_angle_to_matrix
 
 from .common import ManoHandMixin
 from .skeleton import (
     FINGER_JOINTS,
     FINGERS,
-    JOINT_NAMES,
     MANO_JOINT_NAMES,
     chain_transforms,
-    joint_limits,
-    open_joint_values,
 )
 
 logger = logging.getLogger("cmt.hands.mano")
@@ -198,26 +195,9 @@ def builtin_anatomy(betas: Sequence[float] | None = None) -> BuiltinAnatomy:
     return BuiltinAnatomy(joints, tips, radii, palm_centre, palm_size, b)
 
 
-def _frame_z_along(d: np.ndarray) -> np.ndarray:
-    """A rotation matrix whose z axis is the unit vector ``d``."""
-    z = d / np.linalg.norm(d)
-    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=1)
-
-
-def _origin(R: np.ndarray, t: np.ndarray) -> tuple[tuple[float, ...], ...]:
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
-    return tuple(tuple(float(v) for v in row) for row in T)
-
-
 def anatomy_primitives(an: BuiltinAnatomy) -> list[Primitive]:
     """Collision primitives of the built-in hand, each in its link's frame."""
-    prims = [Primitive("palm", "box", tuple(float(v) for v in an.palm_size), _origin(np.eye(3), an.palm_centre))]
+    prims = [Primitive("palm", "box", tuple(float(v) for v in an.palm_size), primitive_origin(np.eye(3), an.palm_centre))]
     for fi, f in enumerate(FINGERS):
         chain = FINGER_JOINTS[f]
         for k, j in enumerate(chain):
@@ -230,7 +210,7 @@ def anatomy_primitives(an: BuiltinAnatomy) -> list[Primitive]:
             if k == 2:  # the distal capsule's cap ends exactly at the fingertip
                 length -= r
             centre_local = 0.5 * length * d  # link frame j sits at the joint, axis-aligned
-            prims.append(Primitive(LINK_NAMES[j], "capsule", (r, length, 0.0), _origin(_frame_z_along(d), centre_local)))
+            prims.append(Primitive(LINK_NAMES[j], "capsule", (r, length, 0.0), primitive_origin(frame_z_along(d), centre_local)))
     return prims
 
 
@@ -252,19 +232,12 @@ class ManoBuiltinHand(ManoHandMixin, ArticulatedHand):
         surface_points: int | None = None,
         name: str = "mano",
     ):
-        self.name = name
-        self.device = torch.device(device)
-        if self.device.type == "cuda" and not torch.cuda.is_available():
-            raise RuntimeError("device='cuda' requested but no CUDA device is available; use device='cpu'")
-        self.dtype = dtype
+        self._place(name, device, dtype)
         self.anatomy = builtin_anatomy(betas)
         an = self.anatomy
         kw = dict(dtype=dtype, device=self.device)
-        self.betas = torch.as_tensor(an.betas, **kw)
-        self.joint_names = list(JOINT_NAMES)
+        self._set_joints(an.betas, an.joints, an.tips)
         self.link_names = list(LINK_NAMES)
-        self.joint_limits = torch.as_tensor(joint_limits(an.joints, an.tips), **kw)
-        self.open_joints = self.clamp_joints(torch.as_tensor(open_joint_values(an.joints, an.tips), **kw))
         self._rest_joints = torch.as_tensor(an.joints, **kw)
         self.wrist_rest = torch.tensor(MANO_TEMPLATE_WRIST_M, **kw)
         self.palm = PalmFrame(

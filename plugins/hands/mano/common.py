@@ -7,11 +7,14 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from cmt_core.errors import CmtError
 from cmt_core.rotations import axis_angle_to_matrix, matrix_to_quaternion
+
+from .skeleton import JOINT_NAMES, joint_limits, open_joint_values
 
 
 def matrix_to_axis_angle(m: Tensor) -> Tensor:
@@ -35,6 +38,24 @@ class ManoHandMixin:
     wrist_rest: Tensor
     _pca_components: Tensor | None = None
     _pca_mean: Tensor | None = None
+
+    # --------------------------------------------------------------- set-up
+    def _place(self, name: str, device: str | torch.device, dtype: torch.dtype) -> None:
+        """Name, device and dtype, first in both constructors (CUDA only where there is one)."""
+        self.name = name
+        self.device = torch.device(device)
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise RuntimeError("device='cuda' requested but no CUDA device is available; use device='cpu'")
+        self.dtype = dtype
+
+    def _set_joints(self, betas: np.ndarray, rest_joints: np.ndarray, tips: np.ndarray) -> None:
+        """The shape coefficients and MANO's 45 joints: names, limits and the open pose, which
+        follow from the rest joints (16, 3) and fingertips (5, 3) of the model frame (metres)."""
+        kw = dict(dtype=self.dtype, device=self.device)
+        self.betas = torch.as_tensor(betas, **kw)
+        self.joint_names = list(JOINT_NAMES)
+        self.joint_limits = torch.as_tensor(joint_limits(rest_joints, tips), **kw)
+        self.open_joints = self.clamp_joints(torch.as_tensor(open_joint_values(rest_joints, tips), **kw))
 
     # --------------------------------------------------------------- MANO parameters
     def from_mano_params(

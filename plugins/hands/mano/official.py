@@ -42,12 +42,9 @@ from .skeleton import (
     FINGER_JOINTS,
     FINGERTIP_NAMES,
     FINGERTIP_PARTS,
-    JOINT_NAMES,
     KEYPOINT_NAMES,
     MANO_JOINT_NAMES,
     chain_transforms,
-    joint_limits,
-    open_joint_values,
     palm_normal,
 )
 
@@ -87,11 +84,7 @@ class ManoOfficialHand(ManoHandMixin, HandModel):
         surface_points: int | None = None,
         name: str = "mano",
     ):
-        self.name = name
-        self.device = torch.device(device)
-        if self.device.type == "cuda" and not torch.cuda.is_available():
-            raise RuntimeError("device='cuda' requested but no CUDA device is available; use device='cpu'")
-        self.dtype = dtype
+        self._place(name, device, dtype)
         data = read_mano_file(model_path)
         self.model_path = str(data.path)
         path = data.path
@@ -130,10 +123,7 @@ class ManoOfficialHand(ManoHandMixin, HandModel):
             faces = faces[:, [0, 2, 1]]
 
         kw = dict(dtype=dtype, device=self.device)
-        self.betas = torch.as_tensor(b, **kw)
-        self.joint_names = list(JOINT_NAMES)
-        self.joint_limits = torch.as_tensor(joint_limits(J, tips), **kw)
-        self.open_joints = self.clamp_joints(torch.as_tensor(open_joint_values(J, tips), **kw))
+        self._set_joints(b, J, tips)
         self.keypoint_names = list(KEYPOINT_NAMES)
         self.fingertip_names = list(FINGERTIP_NAMES)
         self.fingertip_parts = torch.tensor(FINGERTIP_PARTS, dtype=torch.long, device=self.device)

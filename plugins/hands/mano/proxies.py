@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from cmt_core.hands.primitives import Primitive
+from cmt_core.hands.primitives import Primitive, frame_z_along, primitive_origin
 
 from .skeleton import FINGER_JOINTS, MANO_JOINT_NAMES, palm_normal
 
@@ -31,21 +31,6 @@ REFINE_EVALS = 200  #: residual evaluations per primitive (scipy least_squares)
 #: weight (a tenth of one vertex's) pulling capsule end points to their PCA initialisation:
 #: open tube ends have no surface to fit, and without it they could grow without bound
 ANCHOR_WEIGHT = 0.1
-
-
-def _origin(R: np.ndarray, t: np.ndarray) -> tuple[tuple[float, ...], ...]:
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
-    return tuple(tuple(float(v) for v in row) for row in T)
-
-
-def _frame_z_along(d: np.ndarray) -> np.ndarray:
-    z = d / np.linalg.norm(d)
-    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.stack([x, np.cross(z, x), z], axis=1)
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -104,7 +89,7 @@ def fit_part_proxies(vertices: np.ndarray, parts: np.ndarray, joints: np.ndarray
         if len(pts) < 8:
             c = pts.mean(axis=0)
             r = max(float(np.linalg.norm(pts - c, axis=1).max()), 1e-3)
-            prims.append(Primitive(link, "sphere", (r, 0.0, 0.0), _origin(np.eye(3), c - joints[j])))
+            prims.append(Primitive(link, "sphere", (r, 0.0, 0.0), primitive_origin(np.eye(3), c - joints[j])))
         elif j == 0:
             n = palm_normal(joints)
             f = joints[4] - joints[0]
@@ -112,11 +97,11 @@ def fit_part_proxies(vertices: np.ndarray, parts: np.ndarray, joints: np.ndarray
             f /= np.linalg.norm(f)
             R = np.stack([f, n, np.cross(f, n)], axis=1)
             centre, size = _fit_box(pts, R)
-            prims.append(Primitive(link, "box", tuple(float(v) for v in np.maximum(size, 1e-3)), _origin(R, centre - joints[j])))
+            prims.append(Primitive(link, "box", tuple(float(v) for v in np.maximum(size, 1e-3)), primitive_origin(R, centre - joints[j])))
         else:
             a, b, r = _fit_capsule(pts, joints[j], j in _DISTAL)
             d = b - a
             length = float(np.linalg.norm(d))
-            R = _frame_z_along(d if length > 1e-9 else pts.mean(0) - joints[j])
-            prims.append(Primitive(link, "capsule", (r, length, 0.0), _origin(R, (a + b) / 2 - joints[j])))
+            R = frame_z_along(d if length > 1e-9 else pts.mean(0) - joints[j])
+            prims.append(Primitive(link, "capsule", (r, length, 0.0), primitive_origin(R, (a + b) / 2 - joints[j])))
     return prims
