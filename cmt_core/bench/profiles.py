@@ -11,27 +11,11 @@ category (the ``default`` dataset profile; ``full`` uses 1..20); the benchmark's
 are generator seeds ``first_target_seed`` onward (1000+), never seen in training. The
 template is instance 0, as in training.
 
-Measured costs (``quick`` sizing; ShadowHand, CPU-sized model of 1.8 M parameters,
-N = 1024, one torch thread, on the shared 2-core development machine under a load
-average of ~5 from concurrent dataset builds):
-
-=========================================================  ===================
-stage                                                      seconds
-=========================================================  ===================
-transfer, 2 grasps (DDIM-50 sampling 6.1, recovery 200      ~17 (+ ~9 one-off
-steps x 4 restarts 10.3, maps and metrics 0.8)              text-encoder load)
-SAPIEN ``lift``, 3 trials                                   ~2.0 per grasp
-SAPIEN ``six_directions`` (6 trials)                        ~3-4 per grasp
-geometry simulator (either protocol)                        ~0.2 per grasp
-analytical synthesis, 8 restarts x 150 steps                ~10-20 per object
-ground-truth data item (template + 1 target, geometry)      ~30-60
-=========================================================  ===================
-
-``quick`` then has 3 data items and 24 cells of 2 grasps (12 main-table cells, 2
-robust-filter ablation cells, 6 cross-embodiment cells (1 object x 2 hands x 3 methods),
-4 real-object cells): about 3 items x 45 s + 24 cells x ~28 s ≈ 13-14 min in one process; shard it over both cores
-(``--shard 0/2`` and ``--shard 1/2`` in parallel, then ``cmt bench --merge``) for ~7 min.
-The measured wall time of a run is written in its report.
+The stages' costs (transfer sampling and recovery, SAPIEN and geometry trials, the
+analytical baseline, ground-truth data items) set each profile's ``budget_s``; their
+measured seconds, and the wall time of the ``quick`` profile in one process and sharded
+over two (``--shard 0/2`` and ``--shard 1/2`` in parallel, then ``cmt bench --merge``), are
+in docs/performance.md. A run writes its own measured wall time in its report.
 """
 
 from __future__ import annotations
@@ -63,7 +47,7 @@ class TransferSettings:
 
 @dataclass(frozen=True)
 class BenchProfile:
-    """One benchmark size; see the module docstring for the measured costs."""
+    """One benchmark size: what it covers and how hard it works per grasp."""
 
     name: str
     seen: tuple[str, ...]  #: seen categories (Tables 1-3)
@@ -108,8 +92,8 @@ def _data(name: str, categories, targets: int, tasks: int, grasps: int, n: int, 
                           num_points=n, synthesis=synth, refine_steps=refine_steps, refine_copies=refine_copies)
 
 
-#: categories whose ShadowHand template synthesis succeeds at the quick settings (measured:
-#: cylinder_bottle, hammer 2/2 template grasps, knife 1/2; mug, bowl and cup kept none)
+#: categories whose ShadowHand template synthesis keeps grasps at the quick settings
+#: (docs/performance.md)
 _QUICK_SEEN = ("cylinder_bottle", "hammer")
 _QUICK_UNSEEN = ("knife",)
 _QUICK_SYNTH = SynthesisConfig(steps=150, restarts=8, max_rounds=2, trials=3)
@@ -121,7 +105,7 @@ _DEFAULT_SEEN = ("bottle", "hammer", "mug", "power_drill", "screwdriver", "teapo
 _DEFAULT_UNSEEN = ("bowl", "cup", "knife", "wineglass")
 
 PROFILES: dict[str, BenchProfile] = {
-    # ~15 min on 2 CPU cores (sized from the measurements above); the README's figures
+    # ~15 min on 2 CPU cores (sized from the stage costs in docs/performance.md); the README's figures
     "quick": BenchProfile(
         name="quick", seen=_QUICK_SEEN, unseen=_QUICK_UNSEEN, tasks=1, targets=1, grasps=2,
         hands=("shadowhand", "inspire", "mano"), cross_hands=("inspire", "mano"), cross_objects=1, real_objects=1,

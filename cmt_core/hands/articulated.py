@@ -176,9 +176,9 @@ class ArticulatedHand(HandModel):
         centre the mean of its surface points. Stacking the transforms' top three rows as a
         (4L, 3B) matrix turns all of them into one sparse product (4 non-zeros a row; CSR,
         with its transpose kept for the backward pass, see :mod:`cmt_core.sparse`), and
-        the surface normals (x̃ = (n, 0)) into a second. On CPUs this is about twice as fast
-        forward + backward as transforming per link block, because it is a handful of
-        operations whatever the number of links.
+        the surface normals (x̃ = (n, 0)) into a second. On CPUs this beats transforming per
+        link block, forward and backward, because it is a handful of operations whatever the
+        number of links (docs/speed.md).
         """
         L, P = len(self.link_names), self._surf_local.shape[0]
         ones = torch.ones(P, 1, dtype=self.dtype, device=self.device)

@@ -106,8 +106,8 @@ def local_signed_distance(kinds: Tensor, dims: Tensor, p: Tensor) -> Tensor:
 
     kinds: (M,) int codes (:data:`KIND_CODES`); dims: (M, 3); p: (..., M, N, 3) points
     expressed in each primitive's frame. Returns (..., M, N). With many points per
-    primitive each kind's formula runs on its own primitives only (2.5-4x faster for a hand's
-    primitives against 512 object points a pose than all four formulas everywhere).
+    primitive each kind's formula runs on its own primitives only, which costs less than
+    all four formulas everywhere.
     """
     d = dims[:, None, :]  # (M, 1, 3)
     if p.shape[-2] < 16:

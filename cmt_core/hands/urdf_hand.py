@@ -40,8 +40,8 @@ class URDFHand(ArticulatedHand):
     fk: ``"levels"`` (default: :class:`~cmt_core.hands.kinematics.LevelKinematics`, the
         tree evaluated level by level in plain torch, with the root pose folded in) or
         ``"pytorch-kinematics"`` (the chain pytorch-kinematics builds from the same URDF).
-        Both agree to float precision (``tests/test_kinematics.py``); the levels are about
-        1.5× faster forward + backward at 64 poses (``benchmarks/bench_hands.py``).
+        Both agree to float precision (``tests/test_kinematics.py``); the levels are the
+        faster of the two (``benchmarks/bench_hands.py``).
     """
 
     backend = "urdf"

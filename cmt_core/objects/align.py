@@ -36,9 +36,8 @@ from torch import Tensor
 from ..errors import CmtError
 from ..rotations import kabsch, matrix_to_rot6d, rot6d_to_matrix
 
-#: above this relative chamfer residual the fit is reported as poor. Measured against
-#: generated instance 0 of its category: instance 7 of the mug 0.20, bottle 0.10, hammer
-#: 0.07, knife 0.07; the YCB mug scan 0.17
+#: above this relative chamfer residual the fit is reported as poor: above what instances
+#: of one category and a scan of a real mug reach against a template (docs/performance.md)
 POOR_FIT_RELATIVE = 0.3
 FIT_POINTS = 512  #: points of each cloud used for the fit
 

@@ -90,10 +90,9 @@ def estimate_normals(points: np.ndarray, *, k: int = NORMAL_NEIGHBOURS, seed: in
        (sheets counted among the points near the ray). Where the vote is undecided (an open,
        single-view scan), the piece's normals are turned away from the cloud's centroid.
 
-    Measured on 20k samples of YCB meshes against the mesh normals: apple 100%, hammer and
-    scissors 99.98% agree; tomato can 84% (its rolled rim). Shells thinner than the point
-    spacing cannot be oriented from points at all (bowl, plate, mug walls ≈ 1 mm: ~50%):
-    give such objects as meshes, or with their normals.
+    Shells thinner than the point spacing (a bowl's or a mug's walls) cannot be oriented
+    from points at all: give such objects as meshes, or with their normals. How often the
+    orientation agrees with mesh normals is in docs/performance.md.
     """
     m = len(points)
     if m < 3:

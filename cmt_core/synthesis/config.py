@@ -44,10 +44,9 @@ class AnnealingConfig:
     contacts fixed so the pose settles on them.
 
     DexGraspNet switches each contact with probability 0.5 per step over ~6000 steps. With
-    the ~200 steps a CPU affords that rate keeps the pose chasing new contacts: measured on
-    generated instances (MANO, 200 steps, 12 restarts, geometry simulator) hammer grip 3/12
-    accepted at 0.5 vs 7/12 at 0.02, mug handle 4/12 at 0.03 vs 6/12 at 0.02 (switches in the
-    first half only), 7/12 without switches; hence 0.02 in the first half.
+    the ~200 steps a CPU affords that rate keeps the pose chasing new contacts, and fewer
+    grasps pass the filters; a low rate in the first half only lets the pose settle
+    (docs/performance.md, measurements behind defaults).
     """
 
     temperature_start: float = 1.0
@@ -98,8 +97,7 @@ class SynthesisConfig:
     init_clearance: float = 0.01  #: m
     init_approach_noise: float = 0.35  #: std (rad) of the approach direction about its mean
     #: joints start at open + U(0, this)·(upper − open). 0: the open pose, so the slide-in
-    #: stops at the palm, not at pre-curled fingertips (measured: MANO, cylinder bottle
-    #: body, 200 steps, lr_decay 0.3: 7/16 accepted at 0 vs 4/16 at 0.25)
+    #: stops at the palm, not at pre-curled fingertips (more grasps pass; docs/performance.md)
     init_joint_close: float = 0.0
     #: geometry sampled for the energy
     object_points: int = 1024  #: object surface samples tested against the hand (E_pen)

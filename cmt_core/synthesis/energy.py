@@ -23,7 +23,7 @@ candidates, :mod:`cmt_core.synthesis.contacts`); x_i the contact points, metres.
   Huber function (ρ(d) = d²/2δ for |d| < δ = ``HUBER_DELTA`` = 1 mm, |d| − δ/2 beyond):
   DexGraspNet's |d| keeps a gradient of constant size at the optimum, which with Adam's
   per-parameter normalisation drowns the much smaller E_fc gradient once the contacts sit on
-  the surface (measured: E_fc fell 3.9 → 2.5 in 200 steps with |d|).
+  the surface, and E_fc then hardly falls.
 - **E_pen** = Σ_o ReLU(−φ(o)) over object surface samples o inside the hand (φ =
   ``hand.signed_distance``, DexGraspNet's term) + Σ_h ReLU(−ς(h)) over hand samples inside
   the object (ς from a grid SDF by default, the exact one with ``penetration_sdf="mesh"``).
@@ -35,10 +35,8 @@ candidates, :mod:`cmt_core.synthesis.contacts`); x_i the contact points, metres.
   sample and must not be pulled towards it); 0 for task-free.
 - **E_avoid = Σ_h ReLU(δ − min_{x ∈ X} ‖h − x‖)** over hand samples and the contacts, X
   the disallowed-part samples, δ = ``avoid_distance`` (11 mm: the contact map is ≤ 0.30 there,
-  below the 0.4 above which the task filter rejects a grasp. Measured on MANO, 200 steps,
-  geometry simulator: δ = 9 mm with a 0.35 filter accepted 0 of 12 restarts on each of a
-  cylinder bottle's body, a mug's handle and a drill's handle (benchmark run); δ = 11 mm with
-  0.4 accepted 3, 2 and 5 of 16 restarts).
+  below the 0.4 above which the task filter rejects a grasp; a tighter distance with a
+  stricter filter let almost no grasp through, docs/performance.md).
 
 Weights: :class:`~cmt_core.synthesis.config.SynthesisWeights`.
 """

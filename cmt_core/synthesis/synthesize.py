@@ -99,7 +99,7 @@ class _Adam:
     """Adam (Kingma & Ba) on a few tensors with one step size each, scaled per step.
 
     Written out (a dozen lines) rather than ``torch.optim.Adam``, whose construction imports
-    ``torch._dynamo`` (several seconds per process on a loaded CPU).
+    ``torch._dynamo``, a start-up cost paid by every process.
     """
 
     def __init__(self, params: list[Tensor], lrs: list[float], betas=(0.9, 0.999), eps: float = 1e-8):
@@ -419,8 +419,8 @@ class GraspSynthesis:
         """Refine given poses (K, 9 + D) on this object: each starts ``copies`` restarts
         (the pose itself and jittered ones: translation, rotation-6D and joint noise std),
         contacts = the candidates nearest the surface, step sizes × ``lr_scale``, no contact
-        switches (full step sizes: a grasp carried to a thicker instance starts ~1 cm inside
-        it, and at half steps 40-80 steps did not get it out, measured on cylinder bottles).
+        switches (full step sizes: a grasp carried to a thicker instance can start about a
+        centimetre inside it, which half steps do not undo in a refinement's few steps).
         The given poses, unchanged, are judged alongside. Per pose, the accepted
         candidate of least energy is returned (None where none passed); each candidate
         counts as one attempt."""

@@ -2,7 +2,7 @@
 
 Points are projected to the screen and drawn far-to-near (painter's algorithm) as discs
 sized from the cloud's point spacing, which reads as a surface without any 3-D toolkit and
-is fast (about 10 ms for 20k points).
+stays fast for clouds of tens of thousands of points.
 """
 
 from __future__ import annotations

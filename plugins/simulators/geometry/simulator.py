@@ -7,13 +7,8 @@ hand's contacts could hold the object against gravity along that trial's directi
 - **contacts**: hand surface samples whose signed distance to the object is at most
   ``contact_distance`` (2 mm: the squeeze's push, so exactly the points the physics backend
   presses into contact; points inside the object count too) and whose outward normal faces
-  the object (``n_hand · n_obj < 0``). On 60 perturbed box pinches per hand
-  (six_directions, grasps within the penetration limit) 2 mm agreed with SAPIEN on
-  95 / 80 / 94 / 69 % of grasps (ShadowHand / gripper3 / Inspire / MANO), 3 mm on
-  89 / 87 / 94 / 58 % (measured before SAPIEN's finger drives got their armature; since,
-  3-trial lift verdicts on 17 analytic bottle grasps and 12 box pinches of ShadowHand, MANO
-  and Inspire agreed on 26 / 29, against 20 / 29 before). Each contact acts at the closest
-  object point
+  the object (``n_hand · n_obj < 0``); of the distances tried, 2 mm agreed best on average with
+  SAPIEN's verdicts over the hands. Each contact acts at the closest object point
   ``c_i`` with the object's outward normal ``n_i`` there. Contacts are thinned to one per
   ``cluster_size`` (3 mm) voxel and at most ``max_contacts`` (64) by farthest-point sampling.
 - **friction**: soft-finger contacts (Murray, Li & Sastry 1994, §5.2): Coulomb friction of
@@ -31,14 +26,14 @@ hand's contacts could hold the object against gravity along that trial's directi
   or ``volume × density`` when ``mass`` is None, and G the protocol's ``gravity`` (9.8 m/s²).
 - **bounded forces** (``force_bound="per_part"``, the default): minimise the largest normal
   force any one touching canonical part presses with; the trial holds when the LP is
-  feasible and that minimum is at most ``max_part_force`` (8 N: the SAPIEN backend's drives
-  press a fingertip with about 5–9 N). The bound rejects contact sets that need large
+  feasible and that minimum is at most ``max_part_force`` (8 N: about what the SAPIEN
+  backend's drives press a fingertip with). The bound rejects contact sets that need large
   internal forces (nearly degenerate ones) and objects too heavy for the hand, and lets a
   hand with more touching parts hold more. ``force_bound="total"`` is the older model: the
   least total normal force at most ``max_total_force`` (10 N); with the 0.1 kg default mass
-  it rejected the reference box pinches that SAPIEN holds (two fingertips need 12–14 N in
-  total against the box's weight along the faces). Against SAPIEN, see docs/simulation.md
-  (agreement 0.92 on six_directions, 0.88 on lift, on 204 mixed grasps).
+  it rejected reference box pinches that SAPIEN holds (two fingertips need more than that
+  in total against the box's weight along the faces). docs/simulation.md gives the
+  measurements behind these values and the agreement with SAPIEN.
 
 A trial counts as held only when, in addition, the grasp's penetration is at most
 ``max_penetration`` (5 mm). The lift's raise is quasi-static here (its acceleration is not

@@ -33,39 +33,29 @@ Constants (:class:`SapienConfig`), and why:
   pieces get the density that gives exactly that mass.
 - hand joints: stiffness 100 N·m/rad, damping 2 N·m·s/rad, force limit 10 N·m, armature
   2·10⁻⁴ kg·m² on every revolute hand joint (prismatic hand joints 1000 N/m, 10 N·s/m, no
-  armature). With the 2 mm squeeze this presses each fingertip on the 3.5 cm test box with
-  about 5–9 N (measured on the pinches: ShadowHand 7.9 / 9.2 N, MANO 5.1 / 6.3 N, Inspire
-  6.3 / 6.4 N, gripper3 4.3–5.6 N), a firm robot grip and the range the geometry backend's
-  10 N bound assumes.
+  armature). With the 2 mm squeeze this presses each fingertip on a small box with a few
+  newtons: a firm robot grip, and the range the geometry backend's force bound assumes.
 - why the armature: PhysX solves a joint drive implicitly, in the same iterative solve as
   the contacts. When a link's joint-space inertia is tiny (finger links of a few grams;
-  MANO's export adds 10⁻⁴ kg Euler-chain links) a drive pressing on a contact delivers
-  only a small fraction of ``stiffness × error``: measured on one 2 g link pressing a fixed
-  box, 1.5 % of the drive torque reached the contact, proportionally to the link's inertia
-  and 1/timestep, and unchanged by 60 solver iterations. Fingers then pressed with
-  ≈ 1 N whatever the stiffness and gave way under contact like soft springs (MANO's twist
-  joints by 0.07 rad, pushing the test box 15 mm out of a pinch during the squeeze), so
-  grasps of a 0.28 kg bottle slipped out during the lift although the geometry backend
-  held them. An armature (reflected rotor inertia; 2·10⁻⁴ kg·m² is the MuJoCo Menagerie
-  Shadow Hand's value) makes the drive's share of the joint-space inertia large enough
-  that the contact receives the drive's torque (the pinch forces above scale with the
-  stiffness: 1.0 N at 3 N·m/rad, 3.4 N at 10 N·m/rad on the ShadowHand pinch). It slows the
-  fingers only slightly (time constant about damping / stiffness = 20 ms).
+  MANO's export adds light Euler-chain links) a drive pressing on a contact delivers only a
+  small fraction of ``stiffness × error``, in proportion to the link's inertia and
+  1/timestep, whatever the solver iterations; fingers then give way under contact like soft
+  springs and heavier objects slip out during the lift. An armature (reflected rotor
+  inertia; the value is the MuJoCo Menagerie Shadow Hand's) makes the drive's share of the
+  joint-space inertia large enough that the contact receives the drive's torque, and slows
+  the fingers only slightly (time constant about damping / stiffness).
 - virtual arm: 2·10⁴ N/m and 2·10² N·s/m (prismatic), 2·10³ N·m/rad and 20 N·m·s/rad (revolute),
   stiff enough that a hand under a 0.5 kg load sags well under a millimetre.
 - timestep 1/240 s (4 substeps per protocol step), 20 position / 2 velocity solver
-  iterations: on 31 perturbed gripper3 pinches × 3 lift trials these verdicts agreed with
-  1/480 s or 40 iterations on 98 % of trials, while 1/120 s or 10 iterations agreed on only
-  81–90 % (and held less often). Contact offset 2 mm, rest offset 0.
+  iterations: finer steps or more iterations hardly change the verdicts, coarser ones hold
+  less often. Contact offset 2 mm, rest offset 0.
 - object depenetration speed 0.01 m/s during the squeeze, 0.1 m/s from gravity on: a grasp
   found on the mesh starts a little inside the physics pieces (its own slight penetration,
-  plus CoACD hulls lying outside the mesh). With 0.1 m/s from the start, PhysX resolved that
-  overlap in the first steps by pushing the 0.1 kg object out of the hand at 0.3–0.6 m/s: of
-  12 ShadowHand grasps synthesised on the YCB mug (all 0.4–3.9 mm inside the mesh), 6 had no
-  link touching after the squeeze. With 0.01 m/s during the squeeze none lost contact. A low
-  cap for the whole trial (0.01 m/s) also softens the contacts that hold the object (the
-  reference pinches of gripper3, Inspire and MANO then dropped the box in one of six
-  directions), hence the two phases.
+  plus CoACD hulls lying outside the mesh), and a fast depenetration during the squeeze
+  pushes the light object out of the hand before the fingers close. A low cap for the whole
+  trial also softens the contacts that hold the object, hence the two phases.
+
+docs/simulation.md (why the SAPIEN constants) gives the measurements behind these values.
 
 A grasp whose penetration exceeds ``max_penetration`` fails every trial anyway; unless
 ``simulate_penetrating`` is set it is not simulated (its displacements are ``None``).
