@@ -30,11 +30,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 
 from .parts import NUM_PARTS
+
+if TYPE_CHECKING:
+    from .maps.object_maps import ObjectMaps
 
 
 @dataclass(frozen=True)
@@ -254,3 +258,21 @@ def robust_filter(
             mean_distance=mean_dist.to(x.dtype),
             num_points=n_in.long(),
         )
+
+
+def filter_maps(
+    points: Tensor,
+    maps: "ObjectMaps",
+    *,
+    part_mask: Tensor | None = None,
+    config: FilterConfig = FilterConfig(),
+) -> FilterResult:
+    """:func:`robust_filter` on the part, direction and contact maps of ``maps``.
+
+    A part label of −1 (a part the target hand has no stand-in for, see
+    :func:`~cmt_core.recovery.targets.remap_parts`) counts as no contact.
+    """
+    if maps.part is None or maps.direction is None:
+        raise ValueError("the robust filter needs the part and the direction map")
+    usable = maps.contact * (maps.part >= 0).to(maps.contact.dtype)
+    return robust_filter(points, maps.part.clamp_min(0), maps.direction, usable, part_mask=part_mask, config=config)

@@ -23,6 +23,7 @@ from cmt_core.diffusion.pointnet2 import (
 from cmt_core.diffusion.synthetic import synthetic_map_pair
 from cmt_core.sparse import SparseProduct
 from cmt_core.diffusion.text import HashingTextEncoder
+from cmt_core.maps import ObjectMaps
 from cmt_core.parts import NUM_PARTS
 
 
@@ -61,10 +62,7 @@ def batch():
 def sample(model, batch, **kw):
     kw.setdefault("texts", batch["task_text"])
     kw.setdefault("steps", 3)
-    return model.sample(
-        batch["template_points"], batch["template_contact"], batch["template_part"],
-        batch["template_direction"], batch["target_points"], **kw,
-    )
+    return model.sample(batch["template_points"], ObjectMaps.from_batch(batch, "template"), batch["target_points"], **kw)
 
 
 # ---------------------------------------------------------------- backbone geometry
@@ -240,9 +238,9 @@ def test_every_switch_trains_and_samples(switch, batch):
     assert out["contact"].shape == (b, n) and out["contact"].dtype == torch.float32
     assert float(out["contact"].min()) >= 0 and float(out["contact"].max()) <= 1
     assert out["part"].shape == (b, n) and out["part"].dtype == torch.int64
-    assert out["part_probs"].shape == (b, n, NUM_PARTS)
-    assert torch.allclose(out["part_probs"].sum(-1), torch.ones(b, n), atol=1e-5)
-    assert torch.equal(out["part"], out["part_probs"].argmax(-1))
+    assert out.part_probs.shape == (b, n, NUM_PARTS)
+    assert torch.allclose(out.part_probs.sum(-1), torch.ones(b, n), atol=1e-5)
+    assert torch.equal(out["part"], out.part_probs.argmax(-1))
     assert out["direction"].shape == (b, n, 3)
     assert torch.allclose(out["direction"].norm(dim=-1), torch.ones(b, n), atol=1e-4)
 
@@ -379,8 +377,9 @@ def test_sampling_is_deterministic_by_seed(batch):
     a = sample(model, batch, generator=torch.Generator().manual_seed(7))
     b = sample(model, batch, generator=torch.Generator().manual_seed(7))
     c = sample(model, batch, generator=torch.Generator().manual_seed(8))
-    for key in ("contact", "part_probs", "direction"):
+    for key in ("contact", "part", "direction"):
         assert torch.equal(a[key], b[key])
+    assert torch.equal(a.part_probs, b.part_probs)
     assert not torch.allclose(a["contact"], c["contact"])
 
 
@@ -420,11 +419,25 @@ def test_text_embedding_or_texts_give_the_same_result(batch):
 
 def test_one_template_for_many_targets(batch):
     model = tiny_model()
-    out = model.sample(
+    out = model.sample(batch["template_points"][:1], ObjectMaps.from_batch(batch, "template")[:1],
+                       batch["target_points"], texts=batch["task_text"][:1], steps=2)
+    assert out["contact"].shape == batch["target_contact"].shape
+    # the older form, the three template maps as tensors, reads the same and samples the same
+    older = model.sample(
         batch["template_points"][:1], batch["template_contact"][:1], batch["template_part"][:1],
         batch["template_direction"][:1], batch["target_points"], texts=batch["task_text"][:1], steps=2,
     )
-    assert out["contact"].shape == batch["target_contact"].shape
+    assert isinstance(older, ObjectMaps) and older.contact.shape == out.contact.shape
+    again = model.sample(batch["template_points"][:1], ObjectMaps.from_batch(batch, "template")[:1],
+                         batch["target_points"], texts=batch["task_text"][:1], steps=2,
+                         generator=torch.Generator().manual_seed(3))
+    older = model.sample(
+        batch["template_points"][:1], batch["template_contact"][:1], batch["template_part"][:1],
+        batch["template_direction"][:1], batch["target_points"], texts=batch["task_text"][:1], steps=2,
+        generator=torch.Generator().manual_seed(3),
+    )
+    for key in ("contact", "part", "direction"):
+        assert torch.equal(older[key], again[key])
 
 
 def test_allowed_parts_restrict_the_part_map(batch):
@@ -432,12 +445,12 @@ def test_allowed_parts_restrict_the_part_map(batch):
     allowed[[0, 3, 15]] = True
     out = sample(tiny_model(), batch, allowed_parts=allowed)
     assert set(out["part"].unique().tolist()) <= {0, 3, 15}
-    assert float(out["part_probs"][..., ~allowed].max()) == 0.0
+    assert float(out.part_probs[..., ~allowed].max()) == 0.0
 
 
 def test_stop_after_contact_samples_only_the_contact(batch):
     out = sample(tiny_model(), batch, stop_after="contact")
-    assert set(out) == {"contact"}
+    assert out.names == ("contact",) and out.part_probs is None
 
 
 def test_geometry_and_template_work_are_done_once_per_call(batch, monkeypatch):

@@ -211,36 +211,44 @@ def _sampled(b=3, n=7):
     contact = torch.rand(b, n, generator=g)
     part = torch.randint(0, NUM_PARTS, (b, n), generator=g)
     direction = torch.nn.functional.normalize(torch.randn(b, n, 3, generator=g), dim=-1)
-    return {"contact": contact, "part": part, "part_probs": torch.rand(b, n, NUM_PARTS), "direction": direction}
+    return {"contact": contact, "part": part, "direction": direction}
 
 
-def test_object_maps_from_sampled_keeps_the_three_maps():
+def test_object_maps_hold_the_maps_and_their_extras_apart():
     from cmt_core.maps import ObjectMaps
 
     raw = _sampled()
-    maps = ObjectMaps.from_sampled(raw)
+    probs = torch.rand(3, 7, NUM_PARTS)
+    maps = ObjectMaps(**raw, extras={"part_probs": probs})
     assert maps.batch_size == 3 and maps.num_points == 7 and maps.has_parts
-    assert maps.distance is None and maps.nearest is None
+    assert maps.distance is None and maps.nearest is None and torch.equal(maps.part_probs, probs)
     assert sorted(maps.arrays()) == ["contact", "direction", "part"], "part_probs is not a map"
     for name in ("contact", "part", "direction"):
         assert torch.equal(maps[name], raw[name])
-    contact_only = ObjectMaps.from_sampled({"contact": raw["contact"]})
-    assert not contact_only.has_parts and list(contact_only.arrays()) == ["contact"]
+    contact_only = ObjectMaps(raw["contact"])
+    assert not contact_only.has_parts and list(contact_only.arrays()) == ["contact"] and contact_only.part is None
     with pytest.raises(KeyError):
         maps["part_probs"]
+    with pytest.raises(ValueError, match="unknown map 'pressure'"):
+        ObjectMaps(raw["contact"], pressure=raw["contact"])
 
 
 def test_object_maps_select_and_concatenate_rows():
     from cmt_core.maps import ObjectMaps
 
-    maps = ObjectMaps.from_sampled(_sampled())
+    maps = ObjectMaps(**_sampled(), extras={"part_probs": torch.rand(3, 7, NUM_PARTS)})
     rows = torch.tensor([2, 0, 2])
     picked = maps[rows]
     assert torch.equal(picked.direction, maps.direction[rows]) and torch.equal(picked.part, maps.part[rows])
+    assert torch.equal(picked.part_probs, maps.part_probs[rows])
     joined = ObjectMaps.cat([maps[:1], maps[1:]])
     for name in ("contact", "part", "direction"):
         assert torch.equal(joined[name], maps[name])
+    assert torch.equal(joined.part_probs, maps.part_probs)
     assert maps[0:1].batch_size == 1
+    assert torch.equal(maps.repeat_each(2).part, maps.part.repeat_interleave(2, 0))
+    flipped = maps.with_maps(direction=-maps.direction)
+    assert torch.equal(flipped.direction, -maps.direction) and torch.equal(flipped.part, maps.part)
 
 
 def test_object_maps_refuse_inconsistent_shapes():
@@ -251,17 +259,47 @@ def test_object_maps_refuse_inconsistent_shapes():
         ObjectMaps(raw["contact"], raw["part"][:, :5], raw["direction"])
     with pytest.raises(ValueError, match="direction map"):
         ObjectMaps(raw["contact"], raw["part"], raw["direction"][..., :2])
+    with pytest.raises(ValueError, match="points"):
+        ObjectMaps(raw["contact"], points=torch.zeros(6, 3))
 
 
-def test_save_maps_accepts_object_maps(tmp_path):
+def test_object_maps_save_and_load_round_trip(tmp_path):
     import numpy as np
 
-    from cmt_core.maps import ObjectMaps
-    from cmt_core.maps.io import load_maps, save_maps
+    from cmt_core.maps import ObjectMaps, load_maps
+    from cmt_core.maps.io import read_maps_file
 
     raw = _sampled()
     points = torch.rand(7, 3)
-    save_maps(tmp_path / "m.npz", ObjectMaps.from_sampled(raw), points=points, normals=points)
+    ObjectMaps(**raw, points=points, normals=points, info={"hand": "inspire"}).save(
+        tmp_path / "m.npz", template_indices=np.arange(3))
+    entries = read_maps_file(tmp_path / "m.npz")
+    assert sorted(entries) == ["contact", "direction", "hand", "normals", "part", "points", "template_indices"]
     back = load_maps(tmp_path / "m.npz")
-    assert sorted(back) == ["contact", "direction", "normals", "part", "points"]
-    assert np.array_equal(back["part"], raw["part"].numpy()) and np.allclose(back["points"], points.numpy())
+    assert isinstance(back, ObjectMaps) and back.part.dtype == torch.int64
+    for name in ("contact", "part", "direction"):
+        assert torch.equal(back[name], raw[name])
+    assert torch.equal(back.points, points) and back.info["hand"] == "inspire"
+    assert np.array_equal(back.info["template_indices"], np.arange(3))
+    back.save(tmp_path / "again.npz")  # nothing is lost on the way through
+    assert sorted(read_maps_file(tmp_path / "again.npz")) == sorted(entries)
+
+
+def test_maps_files_of_the_older_writer_still_load(tmp_path):
+    """A file as the earlier code wrote it (maps first, float64 points, unbatched rows) loads."""
+    import numpy as np
+
+    from cmt_core.maps import MapsFileError, load_maps
+
+    raw = _sampled(b=1)
+    np.savez_compressed(tmp_path / "old.npz", contact=raw["contact"][0].numpy(), part=raw["part"][0].numpy(),
+                        direction=raw["direction"][0].numpy(), points=np.random.rand(7, 3), hand=np.asarray("mano"))
+    back = load_maps(tmp_path / "old.npz")
+    assert back.batch_size == 1 and torch.equal(back.part, raw["part"]) and back.info["hand"] == "mano"
+    assert back.points.dtype == torch.float32 and back.normals is None
+    np.savez_compressed(tmp_path / "bad.npz", contact=np.full((2, 7), np.nan, np.float32))
+    with pytest.raises(MapsFileError, match="contact contains NaN"):
+        load_maps(tmp_path / "bad.npz")
+    np.savez_compressed(tmp_path / "bad.npz", contact=np.zeros((2, 7), np.float32), part=np.zeros((2, 6), np.int64))
+    with pytest.raises(MapsFileError, match="part has shape"):
+        load_maps(tmp_path / "bad.npz")

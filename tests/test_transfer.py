@@ -289,9 +289,9 @@ def test_maps_keep_one_type_from_sampling_to_the_result(pipe, mugs):
     sampled = pipe.sample_maps(tcloud, tmaps, target, DEMO_TASK, indices, torch.Generator().manual_seed(0))
     assert isinstance(sampled, ObjectMaps) and sampled.batch_size == 3 and sampled.num_points == N
     assert sampled.part.dtype == torch.long and torch.allclose(sampled.direction.norm(dim=-1), torch.ones(3, N), atol=1e-4)
-    as_dict = {k: tmaps[k] for k in ("contact", "part", "direction")}
-    again = pipe.sample_maps(tcloud, as_dict, target, DEMO_TASK, indices, torch.Generator().manual_seed(0))
-    assert torch.equal(again.part, sampled.part), "a dict of the three maps is accepted as before"
+    assert sampled.part_probs.shape == (3, N, 16), "the part probabilities travel beside the maps"
+    again = pipe.sample_maps(tcloud, tmaps, target, DEMO_TASK, indices, torch.Generator().manual_seed(0))
+    assert torch.equal(again.part, sampled.part) and torch.equal(again.contact, sampled.contact)
 
     result = pipe.run(grasps, target_mesh, DEMO_TASK, template_object=template_mesh, num=3, align="none")
     assert isinstance(result.target_maps, ObjectMaps) and isinstance(result.template_grasp_maps, ObjectMaps)

@@ -31,17 +31,18 @@ def check(args) -> None:
 
 
 def run(args) -> int:
-    from ..maps.io import compute_grasp_file_maps, save_maps
+    from ..maps import compute_grasp_file_maps
 
     maps = compute_grasp_file_maps(args.grasps, n_points=args.points, seed=args.seed, device=args.device)
-    save_maps(args.out, maps)
-    c = maps["contact"]
+    maps.save(args.out)
+    c = maps.contact
+    hand = maps.info["hand"]
     in_contact = (c > 0.5).sum(1).float()
     if args.json:
-        print_json({"out": str(args.out), "hand": maps["hand"], "grasps": int(c.shape[0]), "points": int(c.shape[1]),
+        print_json({"out": str(args.out), "hand": hand, "grasps": int(c.shape[0]), "points": int(c.shape[1]),
                     "points_in_contact_mean": round(float(in_contact.mean()), 2),
                     "contact_mass_mean": round(float(c.float().mean()), 4)})
         return 0
-    print(f"wrote {args.out}: {c.shape[0]} grasps x {c.shape[1]} points, hand {maps['hand']}, "
+    print(f"wrote {args.out}: {c.shape[0]} grasps x {c.shape[1]} points, hand {hand}, "
           f"mean points in contact (c > 0.5): {in_contact.mean():.1f}")
     return 0

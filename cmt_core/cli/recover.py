@@ -41,7 +41,7 @@ def register(sub) -> None:
 
 
 def check(args) -> None:
-    from ..maps.io import load_maps
+    from ..maps import load_maps
 
     c = Checker(args)
     c.kind(args.maps, "--maps", "maps file", "maps file", "make one with `cmt maps --grasps FILE --out MAPS.npz`")
@@ -55,34 +55,27 @@ def check(args) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    import numpy as np
     import torch
     from scipy.spatial import cKDTree
 
     from ..grasp_file import GraspSet, save_grasp_file
-    from ..maps import ObjectMaps, maps_from_hand
-    from ..maps.io import load_maps
+    from ..maps import load_maps, maps_from_hand
     from ..metrics import evaluate_grasps, grasp_ok
     from ..objects.cloud import ObjectCloud
     from ..plugins import build_registry
     from ..recovery.config import RecoveryConfig
     from ..recovery.from_maps import recover_from_maps
 
-    maps = load_maps(args.maps)
+    given = load_maps(args.maps)
     hand = build_registry().load_hand(args.hand, device=args.device)
-    n = maps["contact"].shape[1]
-    cloud = ObjectCloud.from_file(args.object, n, scale=args.scale, seed=args.seed)
-    if "points" in maps:
+    cloud = ObjectCloud.from_file(args.object, given.num_points, scale=args.scale, seed=args.seed)
+    if given.points is not None:
         # the maps' own points are authoritative; normals from the maps or the mesh
-        pts = maps["points"].astype(np.float32)
-        nrm = maps["normals"].astype(np.float32) if "normals" in maps else cloud.normals.cpu().numpy()[cKDTree(cloud.points.cpu().numpy()).query(pts)[1]]
+        pts = given.points.numpy()
+        nrm = given.normals.numpy() if given.normals is not None else \
+            cloud.normals.cpu().numpy()[cKDTree(cloud.points.cpu().numpy()).query(pts)[1]]
     else:
         pts, nrm = cloud.points.cpu().numpy(), cloud.normals.cpu().numpy()
-    given = ObjectMaps(
-        torch.as_tensor(maps["contact"], dtype=torch.float32),
-        torch.as_tensor(maps["part"]).long() if "part" in maps else None,
-        torch.as_tensor(maps["direction"], dtype=torch.float32) if "direction" in maps else None,
-    )
     rows = given.batch_size
     num = args.num or rows
     given = given[torch.arange(num) % rows]

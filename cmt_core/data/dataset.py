@@ -21,7 +21,7 @@ For every (category, task, hand) **work item**:
 6. **pairs**: every instance holding a version of template grasp k (the template itself and
    each target it was carried to) is a template for every other: all T·(T−1) ordered pairs
    of the T versions, one ``.npz`` each for the diffusion trainer
-   (:func:`cmt_core.diffusion.data.write_map_pair`) with the task's paraphrases as
+   (:func:`cmt_core.maps.pairs.write_map_pair`) with the task's paraphrases as
    ``task_text``. Target grasps synthesised afresh are no transfer of grasp k: they stay
    out of the pairs and are listed under ``excluded`` in the item record;
 7. an **item record** (``items/<id>.json``) written last, listing outputs and yields.
@@ -371,11 +371,11 @@ class DatasetBuilder(DatasetLayout):
                     k_template: int) -> Path:
         """One pair file: row ``t_row`` of ``template``'s maps → row ``a_row`` of ``target``'s,
         both versions of template grasp ``k_template``. Kept when it exists and validates."""
-        from ..diffusion.data import ARRAY_KEYS, make_map_pair, write_map_pair
+        from ..maps.pairs import make_map_pair, pair_shapes, write_map_pair
 
         path = self.pair_path(item, template, target, k_template)
         n = self.profile.num_points
-        shapes = {key: ((n, 3) if key.endswith(("points", "direction")) else (n,)) for key in ARRAY_KEYS}
+        shapes: dict = dict(pair_shapes(n))
         shapes["task_text"] = None
         if npz_ok(path, shapes):
             return path

@@ -286,7 +286,7 @@ class ModelConfig:
             if preset not in presets:
                 raise ValueError(f"model.preset: {preset!r} is not one of {sorted(presets)}")
             data = _merge(presets[preset]().to_dict(), data)
-        return _build(cls, data, "model")
+        return build_config(cls, data, "model")
 
     @classmethod
     def from_file(cls, path: str | Path) -> "ModelConfig":
@@ -320,7 +320,7 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _build(cls: type, data: Mapping[str, Any], where: str):
+def build_config(cls: type, data: Mapping[str, Any], where: str):
     """Recursively build dataclass ``cls`` from ``data``, checking names and Literals."""
     if not isinstance(data, Mapping):
         raise ValueError(f"{where}: expected a table, got {type(data).__name__}")
@@ -337,7 +337,7 @@ def _build(cls: type, data: Mapping[str, Any], where: str):
 
 def _coerce(tp: Any, value: Any, where: str) -> Any:
     if dataclasses.is_dataclass(tp):
-        return _build(tp, value, where)
+        return build_config(tp, value, where)
     origin = get_origin(tp)
     if origin is Literal:
         options = get_args(tp)

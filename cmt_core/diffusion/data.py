@@ -2,31 +2,11 @@
 
 Shape letters: n template points, N target points, J = 16 canonical parts.
 
-A **map pair** is a dict of tensors (what :class:`MapPairDataset` yields, unbatched):
-
-======================  ============  =========  ==========================================
-key                     shape         dtype      meaning
-======================  ============  =========  ==========================================
-``template_points``     (n, 3)        float32    template cloud, metres, object-centred
-``template_contact``    (n,)          float32    contact map, in [0, 1]
-``template_part``       (n,)          int64      nearest hand part, in [0, J) (every point)
-``template_direction``  (n, 3)        float32    unit vector to its part's centre
-``target_points``       (N, 3)        float32    target cloud, metres, object-centred
-``target_contact``      (N,)          float32    target contact map (ground truth)
-``target_part``         (N,)          int64      target part map
-``target_direction``    (N, 3)        float32    target direction map
-``task_text``           str                      one task description
-``target_object``       str                      target object id (for held-out splits)
-======================  ============  =========  ==========================================
-
-**Files.** One ``.npz`` per pair (``numpy.savez``, no pickles) with the eight array keys
-above, plus ``task_text``: a 1-D string array of one or more descriptions of the task (a
-training access picks one at random, as the paper does; evaluation takes the first), and
-optionally ``target_object`` / ``template_object`` (0-d string arrays; without
-``target_object`` the file name stem is the object id). :func:`write_map_pair` writes
-exactly this. :class:`MapPairDataset` takes a directory (every ``**/*.npz`` under it, sorted;
-other files such as a builder's ``manifest.json`` are ignored), one ``.npz`` path, or a
-list of paths.
+A **map pair** is a dict of tensors (what :class:`MapPairDataset` yields, unbatched): each
+side's points and maps, ``task_text`` and ``target_object``; its keys, shapes and files are
+those of :mod:`cmt_core.maps.pairs` (``write_map_pair`` writes exactly that layout).
+:class:`MapPairDataset` takes a directory (every ``**/*.npz`` under it, sorted; other files
+such as a builder's ``manifest.json`` are ignored), one ``.npz`` path, or a list of paths.
 
 **Point counts.** With ``num_points`` set, each access resamples both clouds to that many
 points (a random subset; with replacement only where a cloud has fewer points), so pairs
@@ -47,138 +27,17 @@ import torch
 from torch import Tensor
 from torch.utils.data import Dataset
 
-from ..errors import CmtError
-from ..io import atomic_write
-from ..parts import NUM_PARTS
-
-ARRAY_KEYS: tuple[str, ...] = (
-    "template_points",
-    "template_contact",
-    "template_part",
-    "template_direction",
-    "target_points",
-    "target_contact",
-    "target_part",
-    "target_direction",
+from ..maps.pairs import (  # noqa: F401  (the pair format, read here)
+    ARRAY_KEYS,
+    OBJECT_KEYS,
+    TEXT_KEY,
+    MapPairError,
+    make_map_pair,
+    pair_dtype,
+    pair_keys,
+    validate_map_pair,
+    write_map_pair,
 )
-TEXT_KEY = "task_text"
-OBJECT_KEYS = ("target_object", "template_object")
-
-
-class MapPairError(CmtError, ValueError):
-    """A map pair (in memory or in a file) is malformed."""
-
-
-def _check_cloud(prefix: str, pts: Tensor, contact: Tensor, part: Tensor, direction: Tensor, where: str) -> None:
-    n = pts.shape[0] if pts.dim() == 2 else -1
-    if pts.dim() != 2 or pts.shape[1] != 3:
-        raise MapPairError(f"{where}: {prefix}_points must be (n, 3), got {tuple(pts.shape)}")
-    if n < 1:
-        raise MapPairError(f"{where}: {prefix}_points is empty")
-    if contact.shape != (n,) or part.shape != (n,) or direction.shape != (n, 3):
-        raise MapPairError(
-            f"{where}: {prefix} maps must be contact ({n},), part ({n},), direction ({n}, 3); got "
-            f"{tuple(contact.shape)}, {tuple(part.shape)}, {tuple(direction.shape)}"
-        )
-    for name, value in (("points", pts), ("contact", contact), ("direction", direction)):
-        if not bool(torch.isfinite(value).all()):
-            raise MapPairError(f"{where}: {prefix}_{name} has NaN or infinite values")
-    if bool((contact < -1e-4).any() or (contact > 1 + 1e-4).any()):
-        raise MapPairError(f"{where}: {prefix}_contact must lie in [0, 1] (got [{float(contact.min()):.3g}, {float(contact.max()):.3g}])")
-    if bool((part < 0).any() or (part >= NUM_PARTS).any()):
-        raise MapPairError(f"{where}: {prefix}_part must be canonical part ids in [0, {NUM_PARTS})")
-    norms = direction.norm(dim=-1)
-    if bool((norms < 1e-6).any()):
-        raise MapPairError(f"{where}: {prefix}_direction has zero vectors; every point needs a unit direction")
-    if float(pts.abs().max()) > 10.0:
-        raise MapPairError(f"{where}: {prefix}_points reach {float(pts.abs().max()):.3g}; points must be in metres, object-centred")
-
-
-def make_map_pair(
-    template_points: Any,
-    template_contact: Any,
-    template_part: Any,
-    template_direction: Any,
-    target_points: Any,
-    target_contact: Any,
-    target_part: Any,
-    target_direction: Any,
-    task_text: str,
-    target_object: str = "",
-) -> dict[str, Any]:
-    """Validate and convert one pair to the in-memory form (tensors; see the module table).
-
-    Accepts tensors or arrays; directions are renormalised to unit length.
-    """
-    def f32(x):
-        return torch.as_tensor(np.asarray(x), dtype=torch.float32)
-
-    def i64(x):
-        arr = np.asarray(x)
-        if arr.dtype.kind == "f" and not np.all(np.equal(np.mod(arr, 1), 0)):
-            raise MapPairError("part maps must hold integer part ids")
-        return torch.as_tensor(arr.astype(np.int64))
-
-    sample = {
-        "template_points": f32(template_points),
-        "template_contact": f32(template_contact),
-        "template_part": i64(template_part),
-        "template_direction": f32(template_direction),
-        "target_points": f32(target_points),
-        "target_contact": f32(target_contact),
-        "target_part": i64(target_part),
-        "target_direction": f32(target_direction),
-    }
-    validate_map_pair(sample)
-    for side in ("template", "target"):
-        sample[f"{side}_direction"] = torch.nn.functional.normalize(sample[f"{side}_direction"], dim=-1)
-        sample[f"{side}_contact"] = sample[f"{side}_contact"].clamp(0, 1)
-    if not isinstance(task_text, str) or not task_text.strip():
-        raise MapPairError("task_text must be a non-empty string")
-    sample["task_text"] = task_text
-    sample["target_object"] = str(target_object)
-    return sample
-
-
-def validate_map_pair(sample: Mapping[str, Any], where: str = "map pair") -> None:
-    """Raise :class:`MapPairError` naming what is wrong with ``sample``'s arrays."""
-    missing = [k for k in ARRAY_KEYS if k not in sample]
-    if missing:
-        raise MapPairError(f"{where}: missing keys {missing}; a map pair has {list(ARRAY_KEYS)} and {TEXT_KEY!r}")
-    for side in ("template", "target"):
-        _check_cloud(
-            side,
-            torch.as_tensor(sample[f"{side}_points"]),
-            torch.as_tensor(sample[f"{side}_contact"]),
-            torch.as_tensor(sample[f"{side}_part"]),
-            torch.as_tensor(sample[f"{side}_direction"]),
-            where,
-        )
-
-
-def write_map_pair(
-    path: str | Path,
-    sample: Mapping[str, Any],
-    texts: Sequence[str] | None = None,
-    *,
-    template_object: str = "",
-) -> Path:
-    """Write one pair as ``.npz`` in the documented layout (no pickles), atomically.
-
-    ``texts``: all descriptions of the task (default: ``[sample["task_text"]]``).
-    """
-    validate_map_pair(sample, str(path))
-    texts = list(texts) if texts is not None else [str(sample["task_text"])]
-    if not texts or any(not isinstance(t, str) or not t.strip() for t in texts):
-        raise MapPairError("texts must be non-empty strings")
-    arrays: dict[str, np.ndarray] = {}
-    for key in ARRAY_KEYS:
-        value = np.asarray(torch.as_tensor(sample[key]).numpy())
-        arrays[key] = value.astype(np.int64 if key.endswith("_part") else np.float32)
-    arrays[TEXT_KEY] = np.asarray(texts, dtype=np.str_)
-    arrays["target_object"] = np.asarray(str(sample.get("target_object", "")), dtype=np.str_)
-    arrays["template_object"] = np.asarray(template_object, dtype=np.str_)
-    return atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
 def find_map_pair_files(source: str | Path | Sequence[str | Path]) -> list[Path]:
@@ -230,7 +89,7 @@ def rotate_about_up(pair: dict[str, Any], angle: float) -> dict[str, Any]:
     return out
 
 
-class _PairSource(Dataset):
+class PairSource(Dataset):
     """Shared resampling (and, for training, augmentation) over some way of fetching raw pairs.
 
     ``yaw``: training accesses rotate the whole pair about the up axis by an angle drawn
@@ -264,12 +123,9 @@ class _PairSource(Dataset):
         out: dict[str, Any] = {}
         for side in ("template", "target"):
             pick = _resample(arrays[f"{side}_points"].shape[0], self.num_points, rng)
-            for name in ("points", "contact", "part", "direction"):
-                key = f"{side}_{name}"
+            for key in (k for k in pair_keys() if k.startswith(side + "_")):
                 value = arrays[key] if pick is None else arrays[key][pick]
-                out[key] = torch.from_numpy(np.ascontiguousarray(value)).to(
-                    torch.int64 if name == "part" else torch.float32
-                )
+                out[key] = torch.from_numpy(np.ascontiguousarray(value)).to(pair_dtype(key))
         out["task_text"] = texts[int(rng.integers(len(texts)))] if self.train else texts[0]
         out["target_object"] = obj
         if self.train and self.yaw > 0:
@@ -277,7 +133,7 @@ class _PairSource(Dataset):
         return out
 
 
-class MapPairDataset(_PairSource):
+class MapPairDataset(PairSource):
     """Map pairs read from ``.npz`` files (see the module docstring for the layout).
 
     ``source``: a directory (all ``**/*.npz``), a file, or a list of files.
@@ -305,14 +161,15 @@ class MapPairDataset(_PairSource):
         path = self.files[index]
         try:
             with np.load(path, allow_pickle=False) as z:
-                missing = [k for k in ARRAY_KEYS + (TEXT_KEY,) if k not in z.files]
+                keys = pair_keys()
+                missing = [k for k in keys + (TEXT_KEY,) if k not in z.files]
                 if missing:
                     raise MapPairError(
                         f"{str(path)!r}: missing keys {missing}; a map pair file has "
-                        f"{list(ARRAY_KEYS) + [TEXT_KEY]}. Point the reader at the folder of "
+                        f"{list(keys) + [TEXT_KEY]}. Point the reader at the folder of "
                         "map pairs only (for a `cmt data build` folder: DIR/pairs)"
                     )
-                arrays = {k: z[k] for k in ARRAY_KEYS}
+                arrays = {k: z[k] for k in keys}
                 texts = [str(t) for t in np.atleast_1d(z[TEXT_KEY])]
                 obj = str(z["target_object"]) if "target_object" in z.files else ""
         except (OSError, ValueError, EOFError) as exc:
@@ -342,7 +199,7 @@ class MapPairDataset(_PairSource):
         return self._object_ids(index)[1]
 
 
-class InMemoryMapPairs(_PairSource):
+class InMemoryMapPairs(PairSource):
     """Map pairs held in memory (e.g. from :func:`make_map_pair`), same behaviour as files.
 
     Each pair may carry ``task_text`` as a string or a list of strings.
@@ -358,7 +215,7 @@ class InMemoryMapPairs(_PairSource):
             texts = [texts] if isinstance(texts, str) else list(texts or [])
             if not texts:
                 raise MapPairError(f"pair {i}: needs a task_text")
-            arrays = {k: np.asarray(torch.as_tensor(pair[k]).numpy()) for k in ARRAY_KEYS}
+            arrays = {k: np.asarray(torch.as_tensor(pair[k]).numpy()) for k in pair_keys()}
             self.pairs.append((arrays, texts, str(pair.get("target_object", "")) or f"pair-{i}"))
         self.templates = [str(pair.get("template_object", "")) for pair in pairs]
 
@@ -380,7 +237,7 @@ def collate_map_pairs(samples: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     if not samples:
         raise MapPairError("cannot collate an empty batch")
     batch: dict[str, Any] = {}
-    for key in ARRAY_KEYS:
+    for key in pair_keys():
         shapes = {tuple(s[key].shape) for s in samples}
         if len(shapes) > 1:
             raise MapPairError(
@@ -393,7 +250,7 @@ def collate_map_pairs(samples: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return batch
 
 
-def split_by_object(dataset: _PairSource, val_fraction: float, seed: int = 0,
+def split_by_object(dataset: PairSource, val_fraction: float, seed: int = 0,
                     pattern: str | None = None) -> tuple[list[int], list[int]]:
     """Train / validation indices with whole objects held out.
 

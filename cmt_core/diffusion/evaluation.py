@@ -33,7 +33,8 @@ from typing import Literal, Sequence
 import torch
 from torch import Tensor
 
-from .data import _PairSource, collate_map_pairs
+from ..maps.object_maps import ObjectMaps
+from .data import PairSource, collate_map_pairs
 from .prior import correspondence
 
 Split = Literal["seen", "unseen"]
@@ -69,7 +70,7 @@ def category_of(object_id: str) -> str:
     return object_id.split("/", 1)[0]
 
 
-def select_pairs(dataset: _PairSource, split: Split, held_out: str = DEFAULT_HELD_OUT, max_pairs: int | None = None) -> list[int]:
+def select_pairs(dataset: PairSource, split: Split, held_out: str = DEFAULT_HELD_OUT, max_pairs: int | None = None) -> list[int]:
     """Indices of the pairs of a split (see the module docstring), evenly thinned to at most
     ``max_pairs``."""
     from ..data.categories import CATEGORIES
@@ -104,13 +105,15 @@ class Evaluation:
         return {"split": self.split, "pairs": self.pairs, "rows": self.rows, "template_sensitivity": self.sensitivity}
 
 
-def _sample(model, batch: dict, steps: int, generator: torch.Generator) -> dict[str, Tensor]:
-    return model.sample(batch["template_points"], batch["template_contact"], batch["template_part"],
-                        batch["template_direction"], batch["target_points"], texts=batch["task_text"],
-                        sampler="ddim", steps=steps, generator=generator)
+def sample_batch(model, batch: dict, steps: int, generator: torch.Generator, stop_after: str | None = None) -> ObjectMaps:
+    """The target maps of a map-pair batch (:func:`~.data.collate_map_pairs`) sampled from its
+    template maps and texts with DDIM-``steps`` (training's validation and :func:`evaluate`)."""
+    return model.sample(batch["template_points"], ObjectMaps.from_batch(batch, "template"), batch["target_points"],
+                        texts=batch["task_text"], sampler="ddim", steps=steps, generator=generator,
+                        stop_after=stop_after)
 
 
-def _swap_partner(dataset: _PairSource, indices: Sequence[int]) -> dict[int, int]:
+def _swap_partner(dataset: PairSource, indices: Sequence[int]) -> dict[int, int]:
     """For each pair, another pair of the same folder (category, task, hand) and target, whose
     template is another template grasp where one exists (else another instance's version)."""
     files = getattr(dataset, "files", None)
@@ -131,7 +134,7 @@ def _swap_partner(dataset: _PairSource, indices: Sequence[int]) -> dict[int, int
 
 
 @torch.no_grad()
-def evaluate(model, dataset: _PairSource, indices: Sequence[int], *, split: str = "seen", steps: int = 50,
+def evaluate(model, dataset: PairSource, indices: Sequence[int], *, split: str = "seen", steps: int = 50,
              seed: int = 0, batch_size: int = 16, progress: bool = False) -> Evaluation:
     """Score ``model`` and the baselines on ``indices`` of ``dataset`` (see the module docstring)."""
     from tqdm.auto import tqdm
@@ -148,7 +151,7 @@ def evaluate(model, dataset: _PairSource, indices: Sequence[int], *, split: str 
     for start in range(0, len(indices), batch_size):
         chunk = list(indices[start : start + batch_size])
         batch = collate_map_pairs([dataset[i] for i in chunk])
-        out = _sample(model, batch, steps, gen)
+        out = sample_batch(model, batch, steps, gen)
         maps = {
             "model": (out["contact"].cpu(), out["part"].cpu(), out["direction"].cpu()),
             "nearest copy (normalised)": nearest_copy(batch, True),
@@ -173,7 +176,7 @@ def evaluate(model, dataset: _PairSource, indices: Sequence[int], *, split: str 
 
 
 @torch.no_grad()
-def template_sensitivity(model, dataset: _PairSource, indices: Sequence[int], predicted: dict[int, Tensor],
+def template_sensitivity(model, dataset: PairSource, indices: Sequence[int], predicted: dict[int, Tensor],
                          copies: dict[int, Tensor], *, steps: int, seed: int, batch_size: int) -> dict[str, float]:
     """Mean |contact(own template) − contact(other template)| over points, same target and
     text: for the model's samples, and for the normalised nearest copies of the two templates.
@@ -194,7 +197,7 @@ def template_sensitivity(model, dataset: _PairSource, indices: Sequence[int], pr
                 mixed[key] = pb[key]
             swapped.append(mixed)
         batch = collate_map_pairs(swapped)
-        out = _sample(model, batch, steps, gen)["contact"].cpu()
+        out = sample_batch(model, batch, steps, gen)["contact"].cpu()
         copy_b = nearest_copy(batch, True)[0]
         for j, (a, _) in enumerate(chunk):
             own.append((predicted[a] - out[j]).abs().mean())

@@ -38,8 +38,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ..parts import NUM_PARTS
-from . import maps as mapcodec
+from ..maps.kinds import map_kind, modelled_names
+from ..maps.object_maps import ObjectMaps
 from .adaptation import CrossAttentionAdapter, PooledAdapter
 from .config import ModelConfig
 from .ddpm import DDPMScheduler
@@ -49,7 +49,8 @@ from .prior import carry_maps, correspondence, prior_width
 from .samplers import SamplerName, make_sampler
 from .text import TextEncoderLike, build_text_encoder
 
-StageName = Literal["contact", "part", "direction", "unified"]
+#: a stage is named after the map it diffuses, or "unified" (all maps at once)
+StageName = str
 
 
 @dataclass(frozen=True)
@@ -63,33 +64,32 @@ class StageSpec:
 
     @property
     def map_channels(self) -> int:
-        return sum(mapcodec.MAP_CHANNELS[m] for m in self.output_maps)
+        return sum(map_kind(m).channels for m in self.output_maps)
 
     @property
     def template_channels(self) -> int:
-        return sum(mapcodec.MAP_CHANNELS[m] for m in self.template_maps)
+        return sum(map_kind(m).channels for m in self.template_maps)
 
     @property
     def target_channels(self) -> int:
-        return sum(mapcodec.MAP_CHANNELS[m] for m in self.target_maps)
+        return sum(map_kind(m).channels for m in self.target_maps)
 
 
-def stage_specs(cascade: str) -> tuple[StageSpec, ...]:
-    """The stages of each ``ablation.cascade`` mode, in the order they run."""
+def stage_specs(cascade: str, maps: Sequence[str] | None = None) -> tuple[StageSpec, ...]:
+    """The stages of each ``ablation.cascade`` mode, in the order they run, over ``maps``
+    (default: the modelled kinds of :mod:`cmt_core.maps.kinds`, in cascade order).
+
+    "cascaded": stage k diffuses map k from the template's maps up to k and the target's
+    maps before k; "independent": stage k sees the template's map k only; "unified": one
+    stage diffuses every map at once.
+    """
+    names = tuple(modelled_names() if maps is None else maps)
     if cascade == "cascaded":
-        return (
-            StageSpec("contact", ("contact",), (), ("contact",)),
-            StageSpec("part", ("contact", "part"), ("contact",), ("part",)),
-            StageSpec("direction", ("contact", "part", "direction"), ("contact", "part"), ("direction",)),
-        )
+        return tuple(StageSpec(m, names[: k + 1], names[:k], (m,)) for k, m in enumerate(names))
     if cascade == "independent":
-        return (
-            StageSpec("contact", ("contact",), (), ("contact",)),
-            StageSpec("part", ("part",), (), ("part",)),
-            StageSpec("direction", ("direction",), (), ("direction",)),
-        )
+        return tuple(StageSpec(m, (m,), (), (m,)) for m in names)
     if cascade == "unified":
-        return (StageSpec("unified", mapcodec.MAP_NAMES, (), mapcodec.MAP_NAMES),)
+        return (StageSpec("unified", names, (), names),)
     raise ValueError(f"unknown cascade mode {cascade!r}")
 
 
@@ -138,7 +138,7 @@ class TransferStage(nn.Module):
     # ------------------------------------------------------------ template branch
     def template_inputs(self, points: Tensor, maps: Mapping[str, Tensor]) -> Tensor:
         """(B, n, 3 + C_template): scaled xyz and the template's maps."""
-        parts = [points / self.coord_scale] + [mapcodec.as_inputs(m, maps[m]) for m in self.spec.template_maps]
+        parts = [points / self.coord_scale] + [map_kind(m).as_input(maps[m]) for m in self.spec.template_maps]
         return torch.cat(parts, dim=-1)
 
     def encode_template(self, geometry: PointGeometry, inputs: Tensor) -> list[Tensor]:
@@ -174,7 +174,7 @@ class TransferStage(nn.Module):
 
         Constant over the denoising steps of a stage, so sampling builds it once.
         """
-        parts = [points / self.coord_scale] + [mapcodec.as_inputs(m, maps[m]) for m in self.spec.target_maps]
+        parts = [points / self.coord_scale] + [map_kind(m).as_input(maps[m]) for m in self.spec.target_maps]
         if self.prior_channels:
             if prior is None or prior.shape[-1] != self.prior_channels:
                 raise ValueError(f"stage {self.spec.name!r} needs its {self.prior_channels}-channel correspondence prior")
@@ -192,13 +192,13 @@ class TransferStage(nn.Module):
 
     def residual_base(self, template: Mapping[str, Tensor], corr: tuple[Tensor, Tensor, Tensor] | None) -> Tensor | None:
         """(B, N, C): the stage's output maps carried from the template, as diffusion
-        variables (``mapcodec.encode`` form), which the output corrects with
+        variables (as :attr:`MapKind.encode` gives them), which the output corrects with
         ``config.prior.residual``; None without it."""
         if not self.residual or corr is None:
             return None
         idx, weights, _ = corr
         carried = carry_maps({m: template[m] for m in self.spec.output_maps}, idx, weights)
-        return torch.cat([mapcodec.carried_as_x0(m, carried[m]) for m in self.spec.output_maps], dim=-1)
+        return torch.cat([map_kind(m).carried_as_x0(carried[m]) for m in self.spec.output_maps], dim=-1)
 
     def target_inputs(self, conditions: Tensor, z_t: Tensor) -> Tensor:
         """(B, N, 3 + C_earlier + C): the conditions and the noisy map z_t."""
@@ -222,22 +222,6 @@ def weighted_mse(output: Tensor, target: Tensor, weights: Tensor) -> Tensor:
     return (err * weights).sum() / weights.sum()
 
 
-def recon_loss(name: str, output: Tensor, target: Tensor) -> Tensor:
-    """Template reconstruction loss of one map (paper Eq. 2 and Sec. 3.2).
-
-    contact: MSE(output, c_e) on the linear output (a sigmoid would saturate and stall the
-    template branch at higher learning rates); part: NLL of log_softmax(output) over J
-    parts; direction: -mean cos(output, d_e).
-    """
-    if name == "contact":
-        return F.mse_loss(output[..., 0], target.to(output.dtype))
-    if name == "part":
-        return F.cross_entropy(output.reshape(-1, NUM_PARTS), target.reshape(-1).long())
-    if name == "direction":
-        return -F.cosine_similarity(output, target.to(output.dtype), dim=-1, eps=1e-8).mean()
-    raise ValueError(f"unknown map {name!r}")
-
-
 class CascadedTransferModel(nn.Module):
     """Contact -> part -> direction map transfer from a template to a target (Sec. 3).
 
@@ -251,6 +235,8 @@ class CascadedTransferModel(nn.Module):
         super().__init__()
         self.config = config or ModelConfig()
         self.specs = stage_specs(self.config.ablation.cascade)
+        #: the maps the stages read and write, in cascade order (fixed when the model is built)
+        self.map_names: tuple[str, ...] = tuple(dict.fromkeys(m for s in self.specs for m in s.template_maps))
         self.stages = nn.ModuleDict({spec.name: TransferStage(self.config, spec) for spec in self.specs})
         self.noise = DDPMScheduler(self.config.scheduler)
         self._text_encoder = None
@@ -338,8 +324,8 @@ class CascadedTransferModel(nn.Module):
         tp = batch["template_points"].to(dev, torch.float32)
         ap = batch["target_points"].to(dev, torch.float32)
         b = tp.shape[0]
-        template = {m: batch[f"template_{m}"].to(dev) for m in mapcodec.MAP_NAMES}
-        target = {m: batch[f"target_{m}"].to(dev) for m in mapcodec.MAP_NAMES}
+        template = {m: batch[f"template_{m}"].to(dev) for m in self.map_names}
+        target = {m: batch[f"target_{m}"].to(dev) for m in self.map_names}
         if text_embedding is None and "text_embedding" in batch:
             text_embedding = batch["text_embedding"]  # type: ignore[assignment]
         text = self._text(b, text_embedding, batch.get("task_text"))  # type: ignore[arg-type]
@@ -352,7 +338,7 @@ class CascadedTransferModel(nn.Module):
         for spec in self.specs:
             stage: TransferStage = self.stages[spec.name]  # type: ignore[assignment]
             encoded = stage.encode_template(geom_e, stage.template_inputs(tp, template))
-            x0 = torch.cat([mapcodec.encode(m, target[m]) for m in spec.output_maps], dim=-1)
+            x0 = torch.cat([map_kind(m).encode(target[m]) for m in spec.output_maps], dim=-1)
             t = torch.randint(0, self.noise.num_train_timesteps, (b,), device=dev, generator=generator)
             eps = torch.randn(x0.shape, device=dev, generator=generator)
             z_t = self.noise.add_noise(x0, eps, t)
@@ -367,8 +353,9 @@ class CascadedTransferModel(nn.Module):
             recon = tp.new_zeros(())
             start = 0
             for m in spec.output_maps:
-                width = mapcodec.MAP_CHANNELS[m]
-                term = recon_loss(m, recon_out[..., start : start + width], template[m])
+                kind = map_kind(m)
+                width = kind.channels
+                term = kind.recon_loss(recon_out[..., start : start + width], template[m])
                 terms[f"{m}_recon"] = term
                 recon = recon + term
                 start += width
@@ -386,101 +373,143 @@ class CascadedTransferModel(nn.Module):
     def sample(
         self,
         template_points: Tensor,
-        template_contact: Tensor,
-        template_part: Tensor,
-        template_direction: Tensor,
+        template_maps: ObjectMaps | Tensor,
         target_points: Tensor,
+        *older: Tensor,
         text_embedding: Tensor | None = None,
         texts: Sequence[str] | str | None = None,
-        *,
         sampler: SamplerName = "ddim",
         steps: int | None = None,
         eta: float = 0.0,
         generator: torch.Generator | None = None,
         allowed_parts: Tensor | None = None,
-        stop_after: Literal["contact", "part", "direction"] = "direction",
+        stop_after: str | None = None,
         progress: bool = False,
-    ) -> dict[str, Tensor]:
+    ) -> ObjectMaps:
         """Transfer the template's maps onto the target.
 
-        template_points (B|1, n, 3) metres, template_contact (B|1, n) in [0, 1],
-        template_part (B|1, n) int64 in [0, J), template_direction (B|1, n, 3) unit,
-        target_points (B, N, 3) metres; a template batch of 1 is shared by all B targets.
+        template_points (B|1, n, 3) metres; template_maps an :class:`ObjectMaps` of B|1 grasps
+        on those n points holding the maps the stages read (contact (B|1, n) in [0, 1], part
+        (B|1, n) int64 in [0, J), direction (B|1, n, 3) unit); target_points (B, N, 3) metres;
+        a template batch of 1 is shared by all B targets. (The older form, the three template
+        maps as tensors between the two clouds, is still read.)
         Text: ``text_embedding`` (B|1, D_text) or ``texts`` (B|1 strings).
         ``sampler``: "ddpm" (``steps`` default T, the paper's) or "ddim" (default 50).
         ``generator``: a ``torch.Generator`` on the model's device; the same seed gives the
         same maps. ``allowed_parts``: (J,) or (B, J) bool, restricts the part argmax.
-        ``stop_after``: skip the later stages ("contact" samples only the contact map;
-        the unified ablation always samples all maps at once). ``progress``: a bar over the
-        denoising steps on stderr (when it is a terminal).
+        ``stop_after``: a map name; the later stages are skipped ("contact" samples only the
+        contact map; the unified ablation always samples all maps at once). ``progress``: a
+        bar over the denoising steps on stderr (when it is a terminal).
 
-        Returns ``contact`` (B, N) in [0, 1], ``part`` (B, N) int64, ``part_probs``
-        (B, N, J), ``direction`` (B, N, 3) unit (only the maps sampled).
+        Returns the sampled maps, (B, N ...), with the part probabilities (B, N, J) as the
+        extra ``part_probs`` when the part map was sampled.
         """
+        if older:
+            if isinstance(template_maps, ObjectMaps) or len(older) != 2:
+                raise TypeError("sample(template_points, template_maps, target_points, ...) takes the template's "
+                                "maps as one ObjectMaps")
+            loose = (template_maps, target_points, older[0])
+            if template_maps.dim() == 1:  # one unbatched template
+                loose = tuple(x[None] for x in loose)
+            template_maps = ObjectMaps(*loose)
+            target_points = older[1]
         was_training = self.training
         self.eval()
         try:
-            return self._sample(
-                template_points, template_contact, template_part, template_direction, target_points,
-                text_embedding, texts, sampler, steps, eta, generator, allowed_parts, stop_after, progress,
-            )
+            request = _SampleRequest(sampler, steps, eta, generator, allowed_parts, stop_after, progress)
+            return self._sample(template_points, template_maps, target_points,
+                                self._text(_batch_of(target_points), text_embedding, texts), request)
         finally:
             self.train(was_training)
 
-    def _sample(self, tp, tc, tpart, td, ap, text_embedding, texts, sampler, steps, eta, generator, allowed_parts,
-                stop_after, progress=False):
+    def _stages_until(self, stop_after: str | None) -> tuple[StageSpec, ...]:
+        """The stages that run when sampling stops after map ``stop_after`` (None: all)."""
+        if stop_after is None or self.specs[0].name == "unified":
+            return self.specs
+        names = [s.name for s in self.specs]
+        if stop_after not in names:
+            raise ValueError(f"stop_after must be one of {', '.join(names)}, got {stop_after!r}")
+        return self.specs[: names.index(stop_after) + 1]
+
+    def _sample(self, tp: Tensor, tmaps: ObjectMaps, ap: Tensor, text: Tensor | None,
+                request: "_SampleRequest") -> ObjectMaps:
         from ..progress import progress_bar
 
         dev = self.device
         tp, ap = tp.to(dev, torch.float32), ap.to(dev, torch.float32)
         if tp.dim() == 2:
-            tp, tc, tpart, td = tp[None], tc[None], tpart[None], td[None]
+            tp = tp[None]
         if ap.dim() == 2:
             ap = ap[None]
         b = ap.shape[0]
         if tp.shape[0] not in (1, b):
             raise ValueError(f"template batch {tp.shape[0]} does not match target batch {b} (use 1 or {b})")
-        template = {"contact": tc.to(dev), "part": tpart.to(dev), "direction": td.to(dev)}
+        missing = [m for m in self.map_names if tmaps[m] is None]
+        if missing:
+            raise ValueError(f"the template maps lack {', '.join(missing)}, which this model reads")
+        template = {m: tmaps[m].to(dev) for m in self.map_names}
         for name, value in template.items():
             if value.shape[:2] != tp.shape[:2]:
-                raise ValueError(f"template_{name} has shape {tuple(value.shape)}, points {tuple(tp.shape)}")
-        text = self._text(b, text_embedding, texts)
+                raise ValueError(f"template {name} map has shape {tuple(value.shape)}, points {tuple(tp.shape)}")
         geom_e, geom_a = build_geometries(self.config.backbone, tp, ap)
         corr = self._correspondence(tp, ap)
         # the prior reads the template per target; a template batch of 1 serves all B
         template_b = {m: v.expand(b, *v.shape[1:]) for m, v in template.items()} if tp.shape[0] != b else template
+        stages = self._stages_until(request.stop_after)
+        n_steps = len(request.scheduler(self.config.scheduler).timesteps)
         predicted: dict[str, Tensor] = {}
-        out: dict[str, Tensor] = {}
-        order = ("contact", "part", "direction")
-        stages = len(self.specs) if stop_after == "direction" else order.index(stop_after) + 1
-        n_steps = len(make_sampler(sampler, self.config.scheduler, steps, eta).timesteps)
-        bar = progress_bar(min(stages, len(self.specs)) * n_steps, "sample maps", "step", enabled=progress)
-        for spec in self.specs:
-            stage: TransferStage = self.stages[spec.name]  # type: ignore[assignment]
-            h_e = stage.encode_template(geom_e, stage.template_inputs(tp, template))[-1]
-            if h_e.shape[0] != b:
-                h_e = h_e.expand(b, -1, -1)
-            scheduler = make_sampler(sampler, self.config.scheduler, steps, eta)
-            z = torch.randn((b, ap.shape[1], spec.map_channels), device=dev, generator=generator)
-            conditions = stage.target_conditions(ap, predicted, stage.prior(template_b, corr))  # fixed over the steps
-            text_cond = stage.text_condition(text)  # fixed over the steps
-            base = stage.residual_base(template_b, corr)
-            for t in scheduler.timesteps:
-                t_batch = torch.full((b,), int(t), device=dev, dtype=torch.long)
-                cond = stage.condition(t_batch, text_cond)
-                out_t, _ = stage.denoise(geom_a, stage.target_inputs(conditions, z), h_e, cond)
-                if base is not None:
-                    out_t = out_t + base
-                z = scheduler.step(self._as_epsilon(out_t, z, t), t, z, generator=generator).prev_sample
-                bar.update()
-            start = 0
-            for m in spec.output_maps:
-                width = mapcodec.MAP_CHANNELS[m]
-                decoded = mapcodec.decode(m, z[..., start : start + width], allowed_parts)
-                out.update(decoded)
-                predicted[m] = decoded[m]
-                start += width
-            if spec.name != "unified" and order.index(spec.name) >= order.index(stop_after):
-                break
-        bar.close()
-        return out
+        extras: dict[str, Tensor] = {}
+        with progress_bar(len(stages) * n_steps, "sample maps", "step", enabled=request.progress) as bar:
+            for spec in stages:
+                stage: TransferStage = self.stages[spec.name]  # type: ignore[assignment]
+                h_e = stage.encode_template(geom_e, stage.template_inputs(tp, template))[-1]
+                if h_e.shape[0] != b:
+                    h_e = h_e.expand(b, -1, -1)
+                z = self._denoise_stage(stage, geom_a, ap, h_e, predicted, template_b, corr, text, request, bar)
+                start = 0
+                for m in spec.output_maps:
+                    kind = map_kind(m)
+                    predicted[m], more = kind.decode(z[..., start : start + kind.channels], request.allowed_parts)
+                    extras.update(more)
+                    start += kind.channels
+        return ObjectMaps(**predicted, extras=extras)
+
+    def _denoise_stage(self, stage: "TransferStage", geom_a: PointGeometry, ap: Tensor, h_e: Tensor,
+                       predicted: Mapping[str, Tensor], template_b: Mapping[str, Tensor], corr, text: Tensor | None,
+                       request: "_SampleRequest", bar) -> Tensor:
+        """The stage's map as a diffusion variable (B, N, C), denoised from pure noise."""
+        b, dev = ap.shape[0], ap.device
+        scheduler = request.scheduler(self.config.scheduler)
+        z = torch.randn((b, ap.shape[1], stage.spec.map_channels), device=dev, generator=request.generator)
+        conditions = stage.target_conditions(ap, predicted, stage.prior(template_b, corr))  # fixed over the steps
+        text_cond = stage.text_condition(text)  # fixed over the steps
+        base = stage.residual_base(template_b, corr)
+        for t in scheduler.timesteps:
+            t_batch = torch.full((b,), int(t), device=dev, dtype=torch.long)
+            cond = stage.condition(t_batch, text_cond)
+            out_t, _ = stage.denoise(geom_a, stage.target_inputs(conditions, z), h_e, cond)
+            if base is not None:
+                out_t = out_t + base
+            z = scheduler.step(self._as_epsilon(out_t, z, t), t, z, generator=request.generator).prev_sample
+            bar.update()
+        return z
+
+
+@dataclass(frozen=True)
+class _SampleRequest:
+    """How :meth:`CascadedTransferModel.sample` samples (see its arguments)."""
+
+    sampler: SamplerName
+    steps: int | None
+    eta: float
+    generator: torch.Generator | None
+    allowed_parts: Tensor | None
+    stop_after: str | None
+    progress: bool
+
+    def scheduler(self, config):
+        return make_sampler(self.sampler, config, self.steps, self.eta)
+
+
+def _batch_of(target_points: Tensor) -> int:
+    return int(target_points.shape[0]) if target_points.dim() == 3 else 1

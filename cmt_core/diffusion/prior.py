@@ -25,13 +25,12 @@ from __future__ import annotations
 from typing import Mapping
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 
-from ..parts import NUM_PARTS
+from ..maps.kinds import map_kind
 
-#: Channels the prior gives for each map, and the distance channel that follows them.
-PRIOR_CHANNELS: dict[str, int] = {"contact": 1, "part": NUM_PARTS, "direction": 3}
+#: the channel of the distance to the nearest template point, after the carried maps'
+#: (each map carries its kind's condition channels, :mod:`cmt_core.maps.kinds`)
 DISTANCE_CHANNELS = 1
 
 
@@ -70,32 +69,25 @@ def _gather(values: Tensor, idx: Tensor) -> Tensor:
 
 
 def carry_maps(template_maps: Mapping[str, Tensor], idx: Tensor, weights: Tensor) -> dict[str, Tensor]:
-    """The template's stored-form maps carried onto the target as prior channels.
+    """The template's stored-form maps carried onto the target as prior channels: the
+    weighted mean of the neighbours' condition channels, finished as the kind says.
 
     template_maps: ``contact`` (B, n), ``part`` (B, n) int64, ``direction`` (B, n, 3) (any
-    subset) -> ``contact`` (B, N, 1), ``part`` (B, N, J) probabilities, ``direction`` (B, N, 3).
+    subset, or any registered kind) -> ``contact`` (B, N, 1), ``part`` (B, N, J)
+    probabilities, ``direction`` (B, N, 3) unit.
     """
     out: dict[str, Tensor] = {}
     w = weights[..., None]
     for name, value in template_maps.items():
-        if name == "contact":
-            src = value.to(weights.dtype)[..., None]
-        elif name == "part":
-            src = F.one_hot(value.long(), NUM_PARTS).to(weights.dtype)
-        elif name == "direction":
-            src = value.to(weights.dtype)
-        else:
-            raise ValueError(f"unknown map {name!r}")
-        carried = (_gather(src, idx) * w).sum(-2)
-        if name == "direction":
-            carried = F.normalize(carried, dim=-1, eps=1e-8)
-        out[name] = carried
+        kind = map_kind(name)
+        src = kind.as_input(value, weights.dtype)
+        out[name] = kind.finish_carry((_gather(src, idx) * w).sum(-2))
     return out
 
 
 def prior_channels(template_points: Tensor, template_maps: Mapping[str, Tensor], target_points: Tensor,
                    maps: tuple[str, ...], k: int = 3) -> Tensor:
-    """(B, N, sum of PRIOR_CHANNELS[maps] + 1): the carried ``maps`` and the distance channel.
+    """(B, N, the maps' channels + 1): the carried ``maps`` and the distance channel.
 
     A template batch of 1 is shared by every target.
     """
@@ -110,4 +102,4 @@ def prior_channels(template_points: Tensor, template_maps: Mapping[str, Tensor],
 
 def prior_width(maps: tuple[str, ...]) -> int:
     """Channels :func:`prior_channels` gives for ``maps``."""
-    return sum(PRIOR_CHANNELS[m] for m in maps) + DISTANCE_CHANNELS
+    return sum(map_kind(m).channels for m in maps) + DISTANCE_CHANNELS

@@ -20,7 +20,7 @@ from typing import Any
 
 import torch
 
-from .data import make_map_pair
+from ..maps.pairs import make_map_pair
 
 #: task text -> unit direction of the grasped side
 TASKS: dict[str, tuple[float, float, float]] = {
@@ -77,7 +77,7 @@ def synthetic_maps(points: torch.Tensor, task: str) -> dict[str, torch.Tensor]:
 
 
 def synthetic_map_pair(seed: int, num_points: int = 1024, task: str | None = None) -> dict[str, Any]:
-    """One validated map pair (see :func:`cmt_core.diffusion.data.make_map_pair`)."""
+    """One validated map pair (see :func:`cmt_core.maps.pairs.make_map_pair`)."""
     g = torch.Generator().manual_seed(int(seed))
     if task is None:
         names = sorted(TASKS)

@@ -46,8 +46,9 @@ from ..errors import CheckpointError, CmtError
 from .checkpoint import (
     load_checkpoint, read_checkpoint_config, resolve_checkpoint, save_checkpoint, upgrade_model_dict, write_latest,
 )
-from .config import ModelConfig, _build, read_config_file
-from .data import MapPairDataset, _PairSource, collate_map_pairs, split_by_object
+from .config import ModelConfig, build_config, read_config_file
+from .data import MapPairDataset, PairSource, collate_map_pairs, split_by_object
+from .evaluation import sample_batch
 from .model import CascadedTransferModel
 from .text import TextEncoderLike, build_text_encoder
 
@@ -85,7 +86,7 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TrainConfig":
-        return _build(cls, data, "train")
+        return build_config(cls, data, "train")
 
 
 def load_run_config(path: str | Path | None) -> tuple[ModelConfig, TrainConfig]:
@@ -177,7 +178,7 @@ def epoch_batches(num_items: int, batch_size: int, epoch: int, seed: int, info: 
     return out
 
 
-def _batches_forever(dataset: _PairSource, subset: list[int], cfg: TrainConfig, info: DistInfo, start_step: int) -> Iterator[dict[str, Any]]:
+def _batches_forever(dataset: PairSource, subset: list[int], cfg: TrainConfig, info: DistInfo, start_step: int) -> Iterator[dict[str, Any]]:
     """Endless batches starting at global step ``start_step`` (skips what was consumed)."""
     per_epoch = len(epoch_batches(len(subset), cfg.batch_size, 0, cfg.seed, info))
     epoch, skip = divmod(start_step, per_epoch)
@@ -201,7 +202,7 @@ def _batches_forever(dataset: _PairSource, subset: list[int], cfg: TrainConfig, 
 @torch.no_grad()
 def validate(
     model: CascadedTransferModel,
-    dataset: _PairSource,
+    dataset: PairSource,
     indices: Sequence[int],
     *,
     batch_size: int,
@@ -218,11 +219,7 @@ def validate(
     gen = torch.Generator(device=dev).manual_seed(seed)
     for start in range(0, len(indices), batch_size):
         batch = collate_map_pairs([dataset[i] for i in indices[start : start + batch_size]])
-        out = model.sample(
-            batch["template_points"], batch["template_contact"], batch["template_part"],
-            batch["template_direction"], batch["target_points"], texts=batch["task_text"],
-            sampler="ddim", steps=sampler_steps, generator=gen, stop_after="contact",
-        )
+        out = sample_batch(model, batch, sampler_steps, gen, stop_after="contact")
         errors.append(contact_error(out["contact"].cpu(), batch["target_contact"]))
         if ious is not None:
             ious.extend(contact_iou(out["contact"].cpu(), batch["target_contact"]).tolist())
@@ -320,7 +317,7 @@ def train(
     dataset = MapPairDataset(data, num_points=mcfg.num_points, seed=tcfg.seed, train=True, yaw=tcfg.yaw_augment)
     if val_data is not None:
         train_idx = list(range(len(dataset)))
-        val_set: _PairSource = MapPairDataset(val_data, num_points=mcfg.num_points, seed=tcfg.seed, train=False)
+        val_set: PairSource = MapPairDataset(val_data, num_points=mcfg.num_points, seed=tcfg.seed, train=False)
         val_idx = list(range(len(val_set)))
     else:
         train_idx, val_idx = split_by_object(dataset, tcfg.val_fraction, tcfg.seed, tcfg.val_objects or None)

@@ -31,7 +31,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .contact import CONTACT_GAMMA, CONTACT_SIGMA, _batch
+from .contact import CONTACT_GAMMA, CONTACT_SIGMA, broadcast_clouds
 
 #: default cutoff (m) beyond which the exact nearest point no longer matters (4 σ)
 FAR_CUTOFF = 4 * CONTACT_SIGMA
@@ -91,7 +91,7 @@ class ClusteredNearest:
         return int(self.members.shape[0])
 
     def __call__(self, object_points: Tensor, object_normals: Tensor, hand_points: Tensor) -> Tensor:
-        o, n, h = _batch(object_points, object_normals, hand_points)
+        o, n, h = broadcast_clouds(object_points, object_normals, hand_points)
         if h.shape[1] != self.num_points:
             raise ValueError(f"expected {self.num_points} hand points, got {h.shape[1]}")
         with torch.no_grad():

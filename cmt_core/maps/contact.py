@@ -51,7 +51,8 @@ CONTACT_SIGMA = 0.010  #: σ of c = exp(−(D/σ)²), metres
 #: max elements of one (B, n, P) block while searching the nearest hand point (no grad)
 SEARCH_BLOCK = 1 << 22
 
-_EPS = 1e-9  # metres
+#: keeps the aligned distance differentiable where a hand point sits on an object point, metres
+DISTANCE_EPS = 1e-9
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ class ContactConfig:
     sigma: float = CONTACT_SIGMA
 
 
-def _batch(object_points: Tensor, object_normals: Tensor, hand_points: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+def broadcast_clouds(object_points: Tensor, object_normals: Tensor, hand_points: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """Broadcast to object (B, N, 3), normals (B, N, 3), hand (B, P, 3)."""
     if object_points.shape[-1] != 3 or hand_points.shape[-1] != 3:
         raise ValueError(
@@ -82,7 +83,7 @@ def _batch(object_points: Tensor, object_normals: Tensor, hand_points: Tensor) -
 
 def _aligned(diff: Tensor, normals: Tensor, gamma: float) -> Tensor:
     """‖diff‖·exp(γ(1 − cos θ)) for (..., 3) diff = h − o, differentiable, safe at 0."""
-    r = torch.sqrt((diff * diff).sum(-1) + _EPS * _EPS)
+    r = torch.sqrt((diff * diff).sum(-1) + DISTANCE_EPS * DISTANCE_EPS)
     cos = (diff * normals).sum(-1) / r
     return r * torch.exp(gamma * (1.0 - cos))
 
@@ -95,7 +96,7 @@ def nearest_hand_point(
     Exhaustive search over all P hand points, in blocks of at most :data:`SEARCH_BLOCK`
     elements and without autograd, so memory stays bounded for large B·N·P.
     """
-    o, n, h = _batch(object_points, object_normals, hand_points)
+    o, n, h = broadcast_clouds(object_points, object_normals, hand_points)
     with torch.no_grad():
         centre = o.mean(dim=(0, 1), keepdim=True)
         o, h = o - centre, h - centre  # small coordinates: less cancellation in |o|² + |h|² − 2 o·h
@@ -106,7 +107,7 @@ def nearest_hand_point(
         for s in range(0, num_o, step):
             oc, nc = o[:, s : s + step], n[:, s : s + step]
             d2 = (oc * oc).sum(-1, keepdim=True) + hh.unsqueeze(1) - 2 * torch.bmm(oc, h.transpose(1, 2))
-            r = torch.sqrt(d2.clamp_min(0) + _EPS * _EPS)
+            r = torch.sqrt(d2.clamp_min(0) + DISTANCE_EPS * DISTANCE_EPS)
             along = torch.bmm(nc, h.transpose(1, 2)) - (nc * oc).sum(-1, keepdim=True)  # n·(h − o)
             cos = (along / r).clamp(-1, 1)
             out[:, s : s + step] = (r * torch.exp(gamma * (1 - cos))).argmin(dim=-1)
@@ -127,7 +128,7 @@ def aligned_distance(
     autograd and D recomputed for the winner, which is exactly the gradient of the min.
     Pass ``nearest`` to reuse an index found earlier.
     """
-    o, n, h = _batch(object_points, object_normals, hand_points)
+    o, n, h = broadcast_clouds(object_points, object_normals, hand_points)
     if nearest is None:
         nearest = nearest_hand_point(o, n, h, gamma=gamma)
     sel = torch.gather(h, 1, nearest.unsqueeze(-1).expand(-1, -1, 3))  # (B, N, 3)

@@ -1,48 +1,48 @@
 """Maps files (``.npz``): what ``cmt maps`` writes and ``cmt recover`` reads (docs/maps_file.md).
 
-Keys: ``points`` (N, 3), ``normals`` (N, 3), ``contact`` (B, N) and optionally ``part``
-(B, N) int64 and ``direction`` (B, N, 3); plus ``hand`` and ``object`` (strings) when known.
-A user's own predicted maps need only ``points``, ``normals`` (or an object mesh to take
-them from) and ``contact``.
+Keys: ``points`` (N, 3), ``normals`` (N, 3), one array per map kind of
+:mod:`cmt_core.maps.kinds` (``contact`` (B, N), and optionally ``part`` (B, N) int64 and
+``direction`` (B, N, 3)), plus ``hand`` and ``object`` (strings) when known; other arrays
+(a transfer's ``template_*``) are kept as they are. A user's own predicted maps need only
+``points``, ``normals`` (or an object mesh to take them from) and ``contact``.
+
+:func:`read_maps_file` and :func:`write_maps_file` are the one reader and writer of the
+format; :func:`cmt_core.maps.load_maps` and :meth:`cmt_core.maps.ObjectMaps.save` build on
+them. ``load_maps`` and ``save_maps`` of this module are the older array-level names.
 """
 
 from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 import torch
 
 from ..errors import CmtError
 from ..io import atomic_write_bytes
+from .kinds import MAP_KINDS, REQUIRED_MAPS
 
-REQUIRED = ("contact",)
+#: entries kept as strings
+STRING_KEYS = ("hand", "object")
 
 
 class MapsFileError(CmtError):
     """A maps file is missing, corrupt or inconsistent."""
 
 
-def save_maps(path: str | Path, maps, **extra) -> Path:
-    """Write a maps ``.npz`` atomically.
-
-    maps: an :class:`~cmt_core.maps.ObjectMaps` (its contact, part and direction maps) or a
-    dict of arrays; ``extra``: more arrays (``points``, ``normals``, ...), written after them.
-    """
-    from . import ObjectMaps
-
-    path = Path(path)
-    maps = maps.arrays() if isinstance(maps, ObjectMaps) else dict(maps)
-    maps.update(extra)
-    arrays = {k: (v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v)) for k, v in maps.items() if v is not None}
+def write_maps_file(path: str | Path, entries: Mapping[str, Any]) -> Path:
+    """Write ``entries`` (tensors, arrays or strings; None skipped) as a maps ``.npz``, atomically."""
+    arrays = {k: (v.detach().cpu().numpy() if isinstance(v, torch.Tensor) else np.asarray(v))
+              for k, v in entries.items() if v is not None}
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    return atomic_write_bytes(Path(path), buf.getvalue())
 
 
-def load_maps(path: str | Path) -> dict:
-    """Read and check a maps ``.npz``; returns numpy arrays (and strings)."""
+def read_maps_file(path: str | Path) -> dict[str, Any]:
+    """Read and check a maps ``.npz``: numpy arrays (a missing batch axis added) and strings."""
     from ..file_kinds import detect_kind, wrong_kind_message
 
     path = Path(path)
@@ -57,50 +57,37 @@ def load_maps(path: str | Path) -> dict:
             out = {k: data[k] for k in data.files}
     except Exception as exc:  # zip / format errors
         raise MapsFileError(f"{path}: not a readable .npz maps file ({exc})") from exc
-    for key in REQUIRED:
+    for key in REQUIRED_MAPS:
         if key not in out:
             raise MapsFileError(f"{path}: missing array {key!r}")
-    c = out["contact"]
-    if c.ndim == 1:
-        c = c[None]
-    out["contact"] = c
-    b, n = c.shape
-    for key, shape in (("points", (n, 3)), ("normals", (n, 3)), ("part", (b, n)), ("direction", (b, n, 3))):
+    if out["contact"].ndim == 1:
+        out["contact"] = out["contact"][None]
+    b, n = out["contact"].shape[:2]
+    expected = {"points": (n, 3), "normals": (n, 3)}
+    expected.update({name: (b, n, *kind.point_shape) for name, kind in MAP_KINDS.items()})
+    for key, shape in expected.items():
         if key in out and tuple(out[key].shape) != shape:
-            if key in ("part", "direction") and out[key].shape == shape[1:]:
+            if key in MAP_KINDS and out[key].shape == shape[1:]:
                 out[key] = out[key][None]
                 continue
             raise MapsFileError(f"{path}: {key} has shape {tuple(out[key].shape)}, expected {shape}")
-    for key in ("contact", "direction", "points", "normals"):
+    floats = [k for k, kind in MAP_KINDS.items() if kind.is_float] + ["points", "normals"]
+    for key in floats:
         if key in out and not np.isfinite(out[key]).all():
             raise MapsFileError(f"{path}: {key} contains NaN or infinity")
-    for key in ("hand", "object"):
+    for key in STRING_KEYS:
         if key in out:
             out[key] = str(out[key])
     return out
 
 
-def compute_grasp_file_maps(grasp_path: str | Path, *, n_points: int = 2048, seed: int = 0, device: str = "cpu") -> dict:
-    """Maps of every grasp in a grasp file on its object (needs the file's hand installed)."""
-    from ..grasp_file import load_grasp_file
-    from ..objects.cloud import ObjectCloud
-    from ..plugins import build_registry
-    from . import maps_from_hand
+def save_maps(path: str | Path, maps, **extra) -> Path:
+    """Write a maps ``.npz`` atomically from an :class:`~cmt_core.maps.ObjectMaps` or a dict of
+    arrays, ``extra`` after them (the older form of :meth:`ObjectMaps.save`)."""
+    entries = maps.arrays() if hasattr(maps, "arrays") else dict(maps)
+    entries.update(extra)
+    return write_maps_file(path, entries)
 
-    gs = load_grasp_file(grasp_path)
-    mesh_path = gs.require_object_path()
-    hand = build_registry().load_hand(gs.hand, device=device)
-    cloud = ObjectCloud.from_file(mesh_path, n_points, scale=gs.object_scale, seed=seed)
-    poses = gs.poses(hand)
-    with torch.no_grad():
-        state = hand.forward(poses)
-        m = maps_from_hand(hand, state, cloud.points, cloud.normals)
-    return {
-        "points": cloud.points,
-        "normals": cloud.normals,
-        "contact": m.contact,
-        "part": m.part,
-        "direction": m.direction,
-        "hand": gs.hand,
-        "object": str(mesh_path),
-    }
+
+#: the file's checked arrays by name (the older form of :func:`cmt_core.maps.load_maps`)
+load_maps = read_maps_file

@@ -8,11 +8,10 @@ and marks points of fingers the hand lacks entirely as unusable for the part ter
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import Tensor
 
+from ..maps.object_maps import ObjectMaps
 from ..parts import NUM_PARTS, PART_FINGER, PART_NAMES
 
 
@@ -41,21 +40,46 @@ def remap_parts(part: Tensor, part_mask: Tensor) -> Tensor:
     return table[part.clamp(0, NUM_PARTS - 1)]
 
 
-@dataclass
 class RecoveryTargets:
-    """Per-object-point goals of recovery (object frame, metres).
+    """Per-object-point goals of recovery (object frame, metres): the maps to follow, in the
+    target hand's parts, and the robust filter's verdict on them.
 
-    ``part`` and ``direction`` may be None (contact-only recovery).
+    ``RecoveryTargets(points, normals, maps, reliable=None, part_centres=None, part_valid=None)``
+    with ``maps`` an :class:`~cmt_core.maps.ObjectMaps` whose part map names the target
+    hand's parts (−1 = none) and may be absent (contact-only recovery). The older form,
+    the contact, part and direction maps as tensors in place of ``maps``, is still read.
     """
 
-    points: Tensor  #: (B, N, 3) object points
-    normals: Tensor  #: (B, N, 3) outward unit normals
-    contact: Tensor  #: (B, N) in [0, 1]
-    part: Tensor | None = None  #: (B, N) int64 parts of the target hand, −1 = none
-    direction: Tensor | None = None  #: (B, N, 3) unit
-    reliable: Tensor | None = None  #: (B, N) bool, from the robust filter
-    part_centres: Tensor | None = None  #: (B, J, 3) estimated centres Ĵ
-    part_valid: Tensor | None = None  #: (B, J) bool
+    __slots__ = ("points", "normals", "maps", "reliable", "part_centres", "part_valid")
+
+    def __init__(self, points: Tensor, normals: Tensor, maps: ObjectMaps | Tensor, part: Tensor | None = None,
+                 direction: Tensor | None = None, reliable: Tensor | None = None, part_centres: Tensor | None = None,
+                 part_valid: Tensor | None = None):
+        if not isinstance(maps, ObjectMaps):
+            maps = ObjectMaps(maps, part, direction)
+        elif part is not None or direction is not None:
+            raise TypeError("pass the part and direction maps inside the ObjectMaps, not beside it")
+        self.points = points  #: (B, N, 3) object points
+        self.normals = normals  #: (B, N, 3) outward unit normals
+        self.maps = maps  #: the maps of the B grasps, parts in the target hand's
+        self.reliable = reliable  #: (B, N) bool, from the robust filter
+        self.part_centres = part_centres  #: (B, J, 3) estimated centres Ĵ
+        self.part_valid = part_valid  #: (B, J) bool
+
+    @property
+    def contact(self) -> Tensor:
+        """(B, N) in [0, 1]."""
+        return self.maps.contact
+
+    @property
+    def part(self) -> Tensor | None:
+        """(B, N) int64 parts of the target hand, −1 = none."""
+        return self.maps.part
+
+    @property
+    def direction(self) -> Tensor | None:
+        """(B, N, 3) unit."""
+        return self.maps.direction
 
     @property
     def batch_size(self) -> int:
@@ -67,7 +91,9 @@ class RecoveryTargets:
         def rep(x):
             return None if x is None else x.repeat_interleave(times, dim=0)
 
-        return RecoveryTargets(*(rep(getattr(self, f)) for f in self.__dataclass_fields__))
+        return RecoveryTargets(rep(self.points), rep(self.normals), self.maps.repeat_each(times),
+                               reliable=rep(self.reliable), part_centres=rep(self.part_centres),
+                               part_valid=rep(self.part_valid))
 
 
 def describe_missing(part_mask: Tensor, used_parts: Tensor) -> list[str]:

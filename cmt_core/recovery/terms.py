@@ -15,7 +15,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ..maps.contact import _EPS
+from ..maps.contact import DISTANCE_EPS
 from ..vec3 import dot3, norm3
 
 
@@ -36,7 +36,7 @@ class ContactTerm(torch.autograd.Function):
     @staticmethod
     def forward(ctx, hand: Tensor, points: Tensor, normals: Tensor, target: Tensor, gamma: float, sigma: float) -> Tensor:
         d = hand - points
-        r = torch.sqrt(dot3(d, d) + _EPS * _EPS)  # (B, N)
+        r = torch.sqrt(dot3(d, d) + DISTANCE_EPS * DISTANCE_EPS)  # (B, N)
         u = d / r[..., None]
         cos = dot3(u, normals)
         stretch = torch.exp(gamma * (1.0 - cos))

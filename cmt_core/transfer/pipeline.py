@@ -250,12 +250,10 @@ class TransferPipeline:
                     indices: Tensor, generator: torch.Generator, progress: bool = False) -> ObjectMaps:
         """Target maps for each row of ``indices`` (template grasp per sample), in batches.
 
-        tmaps: the template's maps (:meth:`template_maps`; a dict of the three also works).
+        tmaps: the template's maps (:meth:`template_maps`).
         """
         cfg = self.config
         model = self.model
-        if not isinstance(tmaps, ObjectMaps):
-            tmaps = ObjectMaps.from_sampled(tmaps)
         text = model.encode_text([task]) if model.config.ablation.use_text else None
         out: list[ObjectMaps] = []
         tp = template_cloud.points.float()
@@ -263,13 +261,10 @@ class TransferPipeline:
         for start in range(0, indices.numel(), cfg.batch_size):
             idx = indices[start : start + cfg.batch_size].to(self.device)
             b = idx.numel()
-            cond = tmaps[idx]
-            got = model.sample(
-                tp[None].expand(b, -1, -1), cond.contact, cond.part, cond.direction,
-                ap[None].expand(b, -1, -1), text_embedding=text, sampler=cfg.sampler, steps=cfg.steps, eta=cfg.eta,
-                generator=generator, progress=progress,
-            )
-            out.append(ObjectMaps.from_sampled(got))
+            out.append(model.sample(
+                tp[None].expand(b, -1, -1), tmaps[idx], ap[None].expand(b, -1, -1), text_embedding=text,
+                sampler=cfg.sampler, steps=cfg.steps, eta=cfg.eta, generator=generator, progress=progress,
+            ))
         return ObjectMaps.cat(out)
 
     # ------------------------------------------------------------------ end to end
@@ -391,7 +386,7 @@ class TransferPipeline:
             poses = transform_poses(poses, alignment.inverse)
             if maps_out.direction is not None:
                 d = maps_out.direction.numpy()
-                maps_out = replace(maps_out, direction=torch.from_numpy((d @ alignment.matrix[:3, :3]).astype(d.dtype)))
+                maps_out = maps_out.with_maps(direction=torch.from_numpy((d @ alignment.matrix[:3, :3]).astype(d.dtype)))
         return TransferResult(
             hand=target_hand,
             poses=poses,

@@ -114,15 +114,13 @@ class TransferResult:
         """Write the grasp file ``path`` (docs/grasp_file.md) and the target maps next to it
         (``<stem>.maps.npz``: points, normals, contact, part, direction, template_*).
         Both atomically. Returns (grasp file, maps file)."""
-        from ..maps.io import save_maps
-
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         maps_path = self.maps_path(path)
-        save_maps(maps_path, self.target_maps, points=self.target.points.cpu().numpy(),
-                  normals=self.target.normals.cpu().numpy(),
-                  **{f"template_{k}": v for k, v in self.template_maps.items()},
-                  template_indices=self.template_indices)
+        self.target_maps.save(maps_path, points=self.target.points.cpu().numpy(),
+                              normals=self.target.normals.cpu().numpy(),
+                              **{f"template_{k}": v for k, v in self.template_maps.items()},
+                              template_indices=self.template_indices)
         gs = self.grasp_set()
         if self.target.source is not None:
             gs.set_object(self.target.source, path, scale=self.target.scale)
