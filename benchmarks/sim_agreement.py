@@ -62,7 +62,7 @@ def sweep(geometry: list[GraspResult], physics: list[GraspResult], bounds=BOUNDS
 def _main(argv=None) -> int:
     import torch
 
-    from cmt_core.cli.evaluate import load_object_mesh
+    from cmt_core.sim.object_mesh import load_object_mesh
     from cmt_core.grasp_file import load_grasp_file
     from cmt_core.plugins import build_registry
     from cmt_core.testing.pinch import perturb_poses

@@ -188,18 +188,14 @@ def _boxes():
 
 
 def _write_multibody_obj(path, meshes):
-    lines, off = [], 0
-    for i, m in enumerate(meshes):
-        lines.append(f"o piece{i}")
-        lines += [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in m.vertices]
-        lines += [f"f {f[0] + 1 + off} {f[1] + 1 + off} {f[2] + 1 + off}" for f in m.faces]
-        off += len(m.vertices)
-    path.write_text("\n".join(lines) + "\n")
+    from cmt_core.sim.object_mesh import write_obj_bodies
+
+    write_obj_bodies(path, meshes)
 
 
 @pytest.mark.parametrize("layout", ["multibody_obj", "folder"])
 def test_given_convex_pieces_are_not_decomposed_again(tmp_path, monkeypatch, layout):
-    from cmt_core.cli.evaluate import load_mesh_with_pieces
+    from cmt_core.sim.object_mesh import load_mesh_with_pieces
     from cmt_core.sim.object_geometry import PIECES_KEY
 
     boxes = _boxes()
@@ -233,7 +229,7 @@ def test_given_convex_pieces_are_not_decomposed_again(tmp_path, monkeypatch, lay
 def test_non_convex_pieces_are_not_taken_as_given(tmp_path):
     import trimesh
 
-    from cmt_core.cli.evaluate import load_mesh_with_pieces
+    from cmt_core.sim.object_mesh import load_mesh_with_pieces
     from cmt_core.sim.object_geometry import PIECES_KEY
     from cmt_core.sim.pieces import is_convex_piece
 

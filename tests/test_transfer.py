@@ -217,6 +217,49 @@ def test_cli_transfer_json(tiny_checkpoint, mugs, tmp_path, capsys):
     assert summary["contact_mass"] == pytest.approx(float(maps["contact"].mean()), abs=1e-5)
 
 
+def test_cli_transfer_simulate_gives_the_simulator_the_targets_convex_pieces(tiny_checkpoint, mugs, tmp_path,
+                                                                             monkeypatch, capsys):
+    """A target OBJ of convex bodies reaches the simulator with its pieces, moved into the
+    frame the grasps are simulated in (the template's, after alignment)."""
+    import trimesh
+
+    import cmt_core.sim.parallel as parallel
+    from cmt_core.sim.object_geometry import PIECES_KEY
+    from cmt_core.sim.object_mesh import write_obj_bodies
+
+    bodies = [trimesh.creation.box((0.06, 0.06, 0.09)), trimesh.creation.box((0.02, 0.05, 0.05))]
+    bodies[1].apply_translation((0.04, 0.0, 0.0))  # a handle-like block beside the body
+    target = write_obj_bodies(tmp_path / "blocks.obj", bodies)
+    seen = []
+    original = parallel.evaluate_parallel
+
+    def spy(registry, job, poses, mesh, **kw):
+        seen.append(mesh)
+        return original(registry, job, poses, mesh, **kw)
+
+    monkeypatch.setattr(parallel, "evaluate_parallel", spy)
+    out = tmp_path / "blocks.json"
+    rc = cmt_main([
+        "transfer", "--template", str(template_grasp_file("shadowhand")), "--template-object", str(mugs[0]),
+        "--object", str(target), "--scale", "2", "--task", DEMO_TASK, "--num", "1", "--points", str(N),
+        "--steps", "5", "--restarts", "1", "--samples", "1", "--sampler-steps", "2", "--checkpoint",
+        str(tiny_checkpoint), "--out", str(out), "--simulate", "--simulator", "geometry", "--trials", "1",
+        "--json", "--no-progress",
+    ])
+    assert rc == 0, capsys.readouterr().err
+    (mesh,) = seen
+    pieces = mesh.metadata[PIECES_KEY]
+    assert len(pieces) == 2 and [len(p) for p in pieces] == [8, 8]
+    # scaled with the target and moved with it: the pieces span exactly the simulated mesh
+    together = np.concatenate(pieces)
+    assert together.min(0) == pytest.approx(mesh.vertices.min(0), abs=1e-9)
+    assert together.max(0) == pytest.approx(mesh.vertices.max(0), abs=1e-9)
+    from scipy.spatial.distance import pdist
+
+    given = np.concatenate([b.vertices for b in bodies]) * 2
+    assert pdist(together).max() == pytest.approx(pdist(given).max(), abs=1e-9)
+
+
 def _summary(simulated: bool) -> dict:
     s = {"hand": "inspire", "template_hand": "shadowhand", "grasps": 8, "ok": 3, "contact_error": 0.03,
          "contact_mass": 0.0, "penetration_mm": 1.5, "coverage": 0.1, "seconds_per_grasp": 2.0}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
+from ..sim.object_mesh import changed_limits, load_object_mesh, simulator_options
 from ..sim.physics import DEFAULT_PRESET, PRESET_NAMES
 from ._common import add_parser, declare_outputs, print_json, print_table
 from .checks import Checker, count, declare_checks, non_negative, positive
@@ -15,9 +16,6 @@ EXAMPLE = (
     "--out out/mug_eval.json\n"
     "  cmt evaluate --grasps out/mug_inspire.json --preset dexgraspbench --workers 2"
 )
-
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
-
 
 def register(sub) -> None:
     p = add_parser(
@@ -67,65 +65,6 @@ def check(args) -> None:
         resolve_preset(args)
     except ValueError as exc:
         raise CmtError(str(exc)) from exc
-
-
-def load_object_mesh(grasp_set):
-    """The grasp file's object mesh, scaled, as a ``trimesh.Trimesh`` (metres).
-
-    The mesh may be a folder of meshes (pieces) or an OBJ of several bodies; when every
-    piece is convex, the pieces ride along in ``mesh.metadata["convex_pieces"]`` and the
-    physics uses them as they are (no second decomposition).
-    """
-    path = grasp_set.require_object_path()
-    return load_mesh_with_pieces(path, float(grasp_set.object_scale), named_by=str(grasp_set.path))
-
-
-def load_mesh_with_pieces(path, scale: float = 1.0, named_by: str | None = None):
-    """A mesh file, a multi-body OBJ or a folder of meshes as one ``trimesh.Trimesh``, scaled,
-    with its convex pieces in ``metadata["convex_pieces"]`` when it is made of convex pieces."""
-    from pathlib import Path
-
-    import numpy as np
-    import trimesh
-
-    from ..errors import MeshError
-    from ..sim.object_geometry import PIECES_KEY
-    from ..sim.pieces import all_convex, obj_bodies
-
-    path = Path(path)
-    by = f" (named by {named_by})" if named_by else ""
-    if path.is_dir():
-        files = sorted(f for f in path.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
-        if not files:
-            raise MeshError(f"object folder {path}{by} holds no mesh files ({', '.join(MESH_SUFFIXES)})")
-        pieces = [_read(f) for f in files]
-        mesh = pieces[0].copy() if len(pieces) == 1 else trimesh.util.concatenate(pieces)
-    elif path.is_file():
-        mesh = _read(path)
-        pieces = []
-        if path.suffix.lower() == ".obj":
-            try:
-                pieces = obj_bodies(path)
-            except (OSError, ValueError, IndexError):
-                pieces = []  # an OBJ this reader cannot split: the mesh alone, as before
-    else:
-        raise MeshError(f"object mesh {path}{by} does not exist")
-    if scale != 1.0:
-        mesh.apply_scale(scale)
-    if len(pieces) > 1 and all_convex(pieces):
-        mesh.metadata[PIECES_KEY] = [np.asarray(p.vertices, dtype=np.float64) * scale for p in pieces]
-    return mesh
-
-
-def _read(path):
-    import trimesh
-
-    from ..errors import MeshError
-
-    try:
-        return trimesh.load(str(path), force="mesh")
-    except Exception as exc:
-        raise MeshError(f"cannot read object mesh {path}: {exc}") from exc
 
 
 def run(args) -> int:
@@ -203,33 +142,6 @@ def run(args) -> int:
     if args.out:
         print(f"results written to {args.out}")
     return 0
-
-
-def changed_limits(protocol) -> dict:
-    """The fields of ``protocol`` that differ from its kind's defaults (empty for a plain
-    protocol, which simulators then get by name)."""
-    from ..sim.protocols import get_protocol
-
-    default = get_protocol(protocol.name).to_dict()
-    return {k: v for k, v in protocol.to_dict().items() if k not in ("name", "trials") and default.get(k) != v}
-
-
-def simulator_options(spec, preset) -> dict:
-    """The preset's object physics as options, for a simulator whose loader takes them.
-
-    A third-party loader without ``mass``/``density``/``friction`` (nor ``**options``) runs
-    with its own values; a note says so."""
-    import inspect
-
-    opts = preset.object.options()
-    try:
-        params = inspect.signature(spec.loader).parameters.values()
-    except (TypeError, ValueError):
-        return opts
-    if any(p.kind is p.VAR_KEYWORD for p in params) or set(opts) <= {p.name for p in params}:
-        return opts
-    print(f"cmt evaluate: simulator {spec.name!r} takes no mass/density/friction options; it uses its own", file=sys.stderr)
-    return {}
 
 
 def resolve_preset(args):

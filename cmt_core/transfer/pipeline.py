@@ -354,7 +354,8 @@ class TransferPipeline:
         sim_results = None
         sim_name = None
         if simulate:
-            sim_results, sim_name = self._simulate(target_hand, chosen.poses, target, simulator, protocol, trials,
+            sim_results, sim_name = self._simulate(target_hand, chosen.poses, simulation_mesh(target_own, target, alignment),
+                                                   simulator, protocol, trials,
                                                    workers, timings, progress)
             for m, r in zip(metrics, sim_results):
                 m["sim_success"] = bool(r.success)
@@ -436,25 +437,45 @@ class TransferPipeline:
                                  max_penetration_mm=cfg.max_penetration_mm, min_contact_parts=cfg.min_contact_parts)
         return rows_metrics
 
-    def _simulate(self, hand, poses, target: ObjectCloud, simulator, protocol, trials, workers, timings,
+    def _simulate(self, hand, poses, mesh, simulator, protocol, trials, workers, timings,
                   progress: bool = False):
         from ..progress import progress_bar
         from ..sim.parallel import EvaluationJob, evaluate_parallel
 
-        if target.mesh is None:
-            raise TransferError(
-                "simulation needs the target's mesh, and the target is a point cloud; run without --simulate "
-                "or pass a mesh"
-            )
         spec, note = self.registry.choose_simulator(simulator)
         if note:
             warnings.warn(note, stacklevel=3)
         job = EvaluationJob(hand=hand.name, simulator=spec.name, protocol=protocol, seed=self.config.seed, trials=trials)
         with _timed(timings, "simulation"):
             with progress_bar(poses.shape[0], f"simulate {spec.name}/{protocol}", "grasp", enabled=progress) as bar:
-                results = evaluate_parallel(self.registry, job, poses.detach().cpu(), target.mesh, workers=workers,
+                results = evaluate_parallel(self.registry, job, poses.detach().cpu(), mesh, workers=workers,
                                             hand=hand if workers <= 1 else None, progress=bar.update)
         return results, spec.name
+
+
+def simulation_mesh(target_own: ObjectCloud, target: ObjectCloud, alignment):
+    """The mesh the simulator grasps, in the template's frame (``target``'s): a target OBJ made
+    of convex bodies brings its pieces along (:func:`~cmt_core.sim.object_mesh.load_mesh_with_pieces`,
+    moved by the alignment), so the physics uses them as the user gave them."""
+    if target.mesh is None:
+        raise TransferError(
+            "simulation needs the target's mesh, and the target is a point cloud; run without --simulate "
+            "or pass a mesh"
+        )
+    source = target_own.source
+    if source is None or Path(source).suffix.lower() != ".obj" or not Path(source).is_file():
+        return target.mesh
+    from ..sim.object_geometry import PIECES_KEY
+    from ..sim.object_mesh import has_pieces, load_mesh_with_pieces, transformed_mesh
+
+    given = load_mesh_with_pieces(source, float(target_own.scale))
+    if not has_pieces(given):
+        return target.mesh
+    if not alignment.is_identity:
+        given = transformed_mesh(given, alignment.matrix)
+    mesh = target.mesh.copy()
+    mesh.metadata[PIECES_KEY] = given.metadata[PIECES_KEY]
+    return mesh
 
 
 def transfer(template_grasps, target_object, task: str, *, hand: str | None = None, num: int = 8,
