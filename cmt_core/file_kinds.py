@@ -87,7 +87,7 @@ def detect_kind(path: str | Path) -> str:
     if not path.exists():
         return "missing"
     if path.is_dir():
-        from .diffusion.checkpoint import CONFIG, WEIGHTS
+        from .diffusion.config import CONFIG, WEIGHTS
 
         if (path / WEIGHTS).is_file() or (path / CONFIG).is_file() or (path / "checkpoints").is_dir():
             return "checkpoint"

@@ -29,14 +29,12 @@ import torch
 
 from ..errors import CheckpointError
 from ..io import atomic_directory, atomic_write, atomic_write_bytes
-from .config import ModelConfig
+from .config import CONFIG, WEIGHTS, ModelConfig
 from .model import CascadedTransferModel
 from .text import TextEncoderLike
 
 FORMAT = "cmt-diffusion-checkpoint"
 VERSION = 1
-WEIGHTS = "model.safetensors"
-CONFIG = "config.json"
 STATE = "training_state.pt"
 LATEST = "latest"
 MAKE_ONE = "train one with `cmt train --data DIR --out OUT`"

@@ -29,6 +29,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping, get_args, get_origin, get_type_hints
 
+#: the files of a checkpoint folder (:mod:`.checkpoint`): the weights and the model config,
+#: named here so that telling a checkpoint folder needs no model code
+WEIGHTS = "model.safetensors"
+CONFIG = "config.json"
+
 BetaSchedule = Literal["linear", "cosine"]
 Cascade = Literal["cascaded", "independent", "unified"]
 TargetAdaptation = Literal["attention", "pooled", "none"]
