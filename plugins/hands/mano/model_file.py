@@ -39,7 +39,7 @@ FIX = (
 class ChumpyStandIn:
     """Placeholder for a pickled chumpy object: keeps its state, computes nothing."""
 
-    _origin = "chumpy"
+    stands_for = "chumpy"  #: the pickled chumpy class this stands in for
 
     def __new__(cls, *args, **kwargs):
         return object.__new__(cls)
@@ -75,7 +75,7 @@ class ManoUnpickler(pickle.Unpickler):
         if module == "chumpy" or module.startswith("chumpy."):
             key = f"{module}.{name}"
             if key not in _STAND_INS:
-                _STAND_INS[key] = type(name, (ChumpyStandIn,), {"_origin": key})
+                _STAND_INS[key] = type(name, (ChumpyStandIn,), {"stands_for": key})
             return _STAND_INS[key]
         if (module == "scipy.sparse" or module.startswith("scipy.sparse.")) and name.endswith(("_matrix", "_array")):
             import scipy.sparse
@@ -126,7 +126,7 @@ def _to_array(path: Path, key: str, value) -> np.ndarray:
     if isinstance(value, ChumpyStandIn):
         x = value.value
         if x is None:
-            raise _error(path, f"{key!r} is a chumpy expression ({value._origin}) without a stored value, which cmt cannot evaluate")
+            raise _error(path, f"{key!r} is a chumpy expression ({value.stands_for}) without a stored value, which cmt cannot evaluate")
         value = x
     try:
         import scipy.sparse

@@ -180,7 +180,7 @@ class SapienSimulator(GraspSimulator):
             state = hand.forward(pose)
         measures = geometry.measure(hand, state, 0)
         physics_pen = float(depth_inside(state.surface_points[0].double().cpu().numpy(), obj.planes).max())
-        squeeze = squeeze_joints_dexgraspnet if getattr(protocol, "squeeze_rule", "cmt") == "dexgraspnet" else squeeze_joints
+        squeeze = squeeze_joints_dexgraspnet if protocol.squeeze_rule == "dexgraspnet" else squeeze_joints
         sq = squeeze(hand, pose, geometry, select=protocol.squeeze_select, push=protocol.squeeze_push)
         start = urdf_joint_targets(hand, pose[0, 9:])
         target = urdf_joint_targets(hand, sq.joints[0])
