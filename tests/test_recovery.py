@@ -74,6 +74,27 @@ def test_constructive_grasp_touches_without_penetrating(name):
     assert int(touching_tips(hand, maps, state).sum()) >= 2, "at least two fingers touch"
 
 
+def test_flat_joints_lower_the_fingertips_onto_the_palm_plane_and_leave_the_hand_alone():
+    from cmt_core.recovery.constructive import flat_joints
+
+    hand = load_registered_hand(HANDS[0])
+    before = set(vars(hand))
+    flat = flat_joints(hand)
+    assert flat.shape == (hand.num_joints,)
+    lo, hi = hand.joint_limits
+    assert bool(((flat >= lo - 1e-6) & (flat <= hi + 1e-6)).all())
+    c, n, _ = hand.palm_vectors()
+
+    def height(joints):
+        with torch.no_grad():
+            tips = hand.forward(hand.make_pose(joints=joints[None])).fingertips[0]
+        return float((((tips - c) @ n) ** 2).sum())
+
+    assert height(flat) < height(hand.open_joints)
+    assert flat_joints(hand) is flat, "found once per hand"
+    assert set(vars(hand)) == before, "nothing is written onto the hand"
+
+
 def round_trip(name: str, config: RecoveryConfig):
     """maps of the known grasp of ``name`` recovered from a perturbed start: (result, the
     known state, its maps, the recovered state, its maps, metrics against the known maps)."""
