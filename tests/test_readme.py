@@ -110,6 +110,24 @@ def test_readme_quotes_what_the_figures_script_wrote():
         "the README's demo block differs from docs/readme_figures.json; run python scripts/readme_figures.py")
 
 
+def test_readme_benchmark_table_is_the_committed_run():
+    """The benchmark table is rendered by scripts/readme_bench.py from a committed cmt bench run."""
+    spec = importlib.util.spec_from_file_location("readme_bench", ROOT / "scripts" / "readme_bench.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    block = bench.readme_block(README)
+    assert block is not None, "the README has no benchmark block"
+    m = re.search(r"`(benchmarks/results/[\w-]+)/report\.md`", block)
+    assert m, "the benchmark block names no committed results folder"
+    results = ROOT / m.group(1)
+    assert (results / "report.md").is_file()
+    doc = json.loads((results / "tables.json").read_text())
+    assert block == bench.render(doc, results), (
+        f"the README's benchmark block differs from {m.group(1)}/tables.json; run python scripts/readme_bench.py")
+    for hand in bench.HANDS:
+        assert bench.HANDS[hand] in block.splitlines()[3], f"{hand} missing from the benchmark table"
+
+
 def test_no_design_notes_or_outside_paths_cited():
     """The project documents its own formats under docs/; nothing points outside the repository."""
     for text, where in [(README, "README.md")] + [(p.read_text(), str(p.relative_to(ROOT)))
