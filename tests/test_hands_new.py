@@ -183,6 +183,26 @@ def test_show_names_approximated_and_unmodelled_links(family_package, capsys):
     assert ("approximated: none" in text) == (not hand.approximated and not hand.unmodelled_meshes)
 
 
+def test_fits_beyond_the_tolerance_are_flagged():
+    """A link whose primitives stay further from its mesh than the fit aims for (the Ability
+    palm: 7.8 mm) says so where the generator explains its fits and in `cmt hands show`;
+    one within the tolerance does not."""
+    from cmt_core.cli.hands import _approximated_lines
+    from cmt_core.hands.fit import FIT_TOLERANCE
+    from cmt_core.hands.new_package import beyond_tolerance
+
+    aim = FIT_TOLERANCE * 1000
+    assert beyond_tolerance(aim, 1) == "" and beyond_tolerance(aim - 0.1, 3) == ""
+    note = beyond_tolerance(aim + 3.8, 10)
+    assert f"more than the {aim:.0f} mm aimed for" in note and "10 primitives" in note
+    info = {"approximated": {"palm": {"kind": "+".join(["capsule"] * 10), "worst_mm": aim + 3.8, "where": "urdf"},
+                             "tip": {"kind": "capsule", "worst_mm": aim - 0.1, "where": "urdf"}},
+            "unmodelled_meshes": ()}
+    palm, tip = _approximated_lines(info)
+    assert f"worst deviation {aim + 3.8:.1f} mm, more than the {aim:.0f} mm aimed for" in palm
+    assert "aimed for" not in tip
+
+
 def test_generated_package_explains_its_fits(family_package):
     name, out = family_package
     desc = HandDescription.from_file(out / f"cmt_{name}" / f"{name}.toml")
@@ -190,6 +210,7 @@ def test_generated_package_explains_its_fits(family_package):
     mapped = set(desc.link_parts)
     assert not (set(facts.mesh_links()) & mapped), "no mapped link keeps a mesh collision in the written URDF"
     assert all(rec["worst_mm"] < 1.0 for rec in desc.fitted.values()), desc.fitted
+    assert "aimed for" not in desc.path.read_text(), "a fit within the tolerance carries no warning"
 
 
 def test_mesh_only_fingertip_is_fitted_at_load(tmp_path):

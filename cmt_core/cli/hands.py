@@ -38,6 +38,8 @@ def describe(registry, name: str, hand=None) -> dict:
 
 def _approximated_lines(info: dict) -> list[str]:
     """One line per link whose collision cmt's model approximates or lacks."""
+    from ..hands.fit import FIT_TOLERANCE
+
     lines = []
     for link, rec in info["approximated"].items():
         where = ("written into the URDF: simulators collide with the same primitives" if rec.get("where") == "urdf"
@@ -49,8 +51,9 @@ def _approximated_lines(info: dict) -> list[str]:
                                                           for k, n in counts.items()) + ")"
         else:
             shape = kinds[0]
-        lines.append(f"{link}: {shape} fitted to its collision mesh, worst deviation "
-                     f"{float(rec['worst_mm']):.1f} mm ({where})")
+        worst = float(rec["worst_mm"])
+        over = f", more than the {FIT_TOLERANCE * 1000:.0f} mm aimed for" if round(worst, 1) > FIT_TOLERANCE * 1000 else ""
+        lines.append(f"{link}: {shape} fitted to its collision mesh, worst deviation {worst:.1f} mm{over} ({where})")
     for link in info["unmodelled_meshes"]:
         lines.append(f"{link}: collides by mesh in the URDF (simulators), absent from cmt's model (it carries no part)")
     return lines

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ..errors import DescriptionError
 from .description import parse_urdf, resolve_mesh_path
-from .fit import fit_link_meshes, write_fitted_urdf
+from .fit import FIT_TOLERANCE, MAX_PIECES, fit_link_meshes, write_fitted_urdf
 from .guess import HandGuess, find_palm, guess_hand
 
 _INIT = '''"""cmt hand plugin: {name} (written by `cmt hands new` from {source}).
@@ -119,6 +119,17 @@ def _copy_meshes(urdf: Path, tree: ET.ElementTree, package_dir: Path) -> int:
     return len(copied)
 
 
+def beyond_tolerance(worst_mm: float, pieces: int) -> str:
+    """A note for a fit further from its mesh than :data:`~cmt_core.hands.fit.FIT_TOLERANCE`
+    at worst (empty otherwise): boxes, spheres, cylinders and capsules do not follow a large
+    rounded piece closely. The simulators collide with the same primitives, so the model and
+    the simulation agree with each other; both differ from the mesh by this much."""
+    if round(worst_mm, 1) <= FIT_TOLERANCE * 1000:
+        return ""
+    return (f"; more than the {FIT_TOLERANCE * 1000:.0f} mm aimed for ({pieces} primitives came closest of the "
+            f"unions of up to {MAX_PIECES} tried)")
+
+
 def write_plugin_package(urdf: str | Path, name: str, out: str | Path, *, left: bool = False,
                          surface_points: int = 1024) -> NewPackage:
     """Write the plugin package for the hand in ``urdf`` into ``out`` (see the module docstring)."""
@@ -163,7 +174,8 @@ def _write(urdf: Path, name: str, out: Path, module: str, package_dir: Path, *, 
     fitted = {l: {"kind": f.kind, "pieces": len(f.primitives), "mesh": ", ".join(f.meshes), "worst_mm": f.worst_mm, "mean_mm": f.mean_mm}
               for l, f in fits.items()}
     guess = guess_hand(copied, name, left=left, surface_points=surface_points, fitted=fitted)
-    guess.reasons += [f"fitted (written into the URDF): {f.summary()}" for f in fits.values()]
+    guess.reasons += [f"fitted (written into the URDF): {f.summary()}{beyond_tolerance(f.worst_mm, len(f.primitives))}"
+                      for f in fits.values()]
     kept = parse_urdf(copied).mesh_links()
     if kept:
         guess.reasons.append(f"mesh collisions kept above the palm {palm!r} (simulators collide with them, cmt's "
