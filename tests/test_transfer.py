@@ -197,7 +197,7 @@ def test_cli_transfer_json(tiny_checkpoint, mugs, tmp_path, capsys):
     rc = cmt_main([
         "transfer", "--template", str(template_grasp_file("shadowhand")), "--template-object", str(mugs[0]),
         "--object", str(mugs[1]), "--task", DEMO_TASK, "--hand", "inspire", "--num", "2", "--points", str(N),
-        "--steps", "10", "--restarts", "1", "--checkpoint", str(tiny_checkpoint), "--out", str(out),
+        "--recovery-steps", "10", "--restarts", "1", "--checkpoint", str(tiny_checkpoint), "--out", str(out),
         "--simulate", "--simulator", "geometry", "--trials", "2", "--json", "--no-progress",
     ])
     assert rc == 0
@@ -242,7 +242,7 @@ def test_cli_transfer_simulate_gives_the_simulator_the_targets_convex_pieces(tin
     rc = cmt_main([
         "transfer", "--template", str(template_grasp_file("shadowhand")), "--template-object", str(mugs[0]),
         "--object", str(target), "--scale", "2", "--task", DEMO_TASK, "--num", "1", "--points", str(N),
-        "--steps", "5", "--restarts", "1", "--samples", "1", "--sampler-steps", "2", "--checkpoint",
+        "--recovery-steps", "5", "--restarts", "1", "--samples", "1", "--sampler-steps", "2", "--checkpoint",
         str(tiny_checkpoint), "--out", str(out), "--simulate", "--simulator", "geometry", "--trials", "1",
         "--json", "--no-progress",
     ])
@@ -373,3 +373,57 @@ def test_each_grasp_is_the_best_of_its_candidates(tiny_checkpoint, mugs):
         TransferConfig(samples_per_grasp=0)
     with pytest.raises(ValueError, match="selection"):
         TransferConfig(selection="luck")
+
+
+def test_run_takes_a_request_and_its_loose_form_alike(pipe, mugs):
+    """``run(TransferRequest(...))`` and ``run(template, target, task, ...)`` are one composition
+    of the stages: the same seed gives the same grasps, and every row is scored by
+    ``score_grasps`` under the configured thresholds."""
+    from dataclasses import replace as dc_replace
+
+    from cmt_core.transfer import TransferRequest
+    from cmt_core.transfer.scoring import Thresholds, score_grasps
+
+    template_mesh, target_mesh = mugs
+    request = TransferRequest(template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, template_object=template_mesh,
+                              num=2, align="none")
+    a = pipe.run(request)
+    b = pipe.run(template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, template_object=template_mesh, num=2,
+                 align="none")
+    assert torch.equal(a.poses, b.poses) and a.metrics == b.metrics
+    target = pipe.load_object(target_mesh)
+    rows = score_grasps(a.hand, a.poses, target.points, target.normals, target.sdf("grid", resolution=64),
+                        a.target_maps.contact)
+    for got, want in zip(rows, a.metrics):
+        for key in ("penetration_mm", "contact_error", "contact_parts", "contact_mass", "ok"):
+            assert got[key] == pytest.approx(want[key]), key
+    strict = Thresholds(max_penetration_mm=-1.0)
+    assert not any(r["ok"] for r in score_grasps(a.hand, a.poses, target.points, target.normals,
+                                                  target.sdf("grid", resolution=64), thresholds=strict))
+    old = pipe.config
+    try:
+        pipe.config = dc_replace(old, max_penetration_mm=-1.0)
+        assert not any(m["ok"] for m in pipe.run(dc_replace(request, num=1)).metrics), "the pipeline's own thresholds"
+    finally:
+        pipe.config = old
+    with pytest.raises(TransferError, match="task text is empty"):
+        pipe.run(dc_replace(request, task="  "))
+
+
+def test_recovery_steps_have_one_name_and_the_older_flag_still_reads(capsys):
+    """--recovery-steps is the recovery's steps on cmt transfer and cmt recover (the config's
+    sampler steps are sampler_steps); --steps, its older name, gives the same with a note."""
+    from cmt_core.cli import build_parser
+
+    parser = build_parser()
+    base = ["--template", "t.json", "--object", "o.ply", "--task", "x", "--out", "o.json"]
+    new = parser.parse_args(["transfer", *base, "--recovery-steps", "7"])
+    old = parser.parse_args(["transfer", *base, "--steps", "7"])
+    assert new.recovery_steps == old.recovery_steps == 7 and parser.parse_args(["transfer", *base]).recovery_steps == 200
+    assert "older name of --recovery-steps" in capsys.readouterr().err
+    rec = parser.parse_args(["recover", "--maps", "m.npz", "--object", "o.ply", "--hand", "inspire", "--out", "o.json",
+                             "--steps", "9"])
+    assert rec.recovery_steps == 9
+    assert TransferConfig(steps=12).sampler_steps == 12 == TransferConfig(sampler_steps=12).steps
+    with pytest.raises(ValueError, match="not both"):
+        TransferConfig(steps=3, sampler_steps=4)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
 from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks, positive
+from .transfer import add_recovery_steps
 
 #: the example of --help (tests run it as written, after `cmt maps` made the maps)
 EXAMPLE = (
@@ -26,7 +27,7 @@ def register(sub) -> None:
     p.add_argument("--num", type=count(1, MAX_NUM, MAX_NUM_WHY), default=None, help="grasps to recover (default: one per map row)")
     p.add_argument("--out", required=True, help="output grasp file (.json)")
     p.add_argument("--scale", type=positive, default=1.0, help="scale applied to the object (0.001 for millimetres)")
-    p.add_argument("--steps", type=count(1), default=200, help="optimisation steps (default 200)")
+    add_recovery_steps(p)
     p.add_argument("--restarts", type=count(1), default=8, help="restarts per grasp (default 8)")
     p.add_argument("--energy", choices=["physics", "paper"], default="physics",
                    help="recovery energy: 'physics' (default) or 'paper' (the paper's energy, restarts chosen by energy)")
@@ -59,61 +60,47 @@ def run(args) -> int:
     from scipy.spatial import cKDTree
 
     from ..grasp_file import GraspSet, save_grasp_file
-    from ..maps import load_maps, maps_from_hand
-    from ..metrics import evaluate_grasps, grasp_ok
+    from ..maps import load_maps
     from ..objects.cloud import ObjectCloud
     from ..plugins import build_registry
     from ..recovery.config import RecoveryConfig
-    from ..recovery.from_maps import recover_from_maps
+    from ..recovery.from_maps import build_targets
+    from ..transfer.scoring import score_grasps
+    from ..transfer.stages import recover_grasps
 
     given = load_maps(args.maps)
     hand = build_registry().load_hand(args.hand, device=args.device)
     cloud = ObjectCloud.from_file(args.object, given.num_points, scale=args.scale, seed=args.seed)
     if given.points is not None:
         # the maps' own points are authoritative; normals from the maps or the mesh
-        pts = given.points.numpy()
-        nrm = given.normals.numpy() if given.normals is not None else \
-            cloud.normals.cpu().numpy()[cKDTree(cloud.points.cpu().numpy()).query(pts)[1]]
+        pts = given.points
+        nrm = given.normals if given.normals is not None else \
+            cloud.normals.cpu()[torch.as_tensor(cKDTree(cloud.points.cpu().numpy()).query(pts.numpy())[1])]
     else:
-        pts, nrm = cloud.points.cpu().numpy(), cloud.normals.cpu().numpy()
+        pts, nrm = cloud.points.cpu(), cloud.normals.cpu()
     rows = given.batch_size
     num = args.num or rows
     given = given[torch.arange(num) % rows]
-    contact = given.contact
-    config = RecoveryConfig.preset(args.energy, steps=args.steps, restarts=args.restarts, seed=args.seed,
+    config = RecoveryConfig.preset(args.energy, steps=args.recovery_steps, restarts=args.restarts, seed=args.seed,
                                    progress=not args.no_progress)
     sdf = cloud.sdf("grid")
-    result = recover_from_maps(
-        hand, sdf, torch.as_tensor(pts), torch.as_tensor(nrm), given, config=config, use_filter=not args.no_filter,
-    )
-    from ..transfer.selection import select_candidates
-
-    chosen = select_candidates(hand, result, torch.as_tensor(pts), torch.as_tensor(nrm), sdf, num, 1,
-                               rule="physics" if args.energy == "physics" else "energy")
-    with torch.no_grad():
-        state = hand.forward(chosen.poses)
-        got = maps_from_hand(hand, state, torch.as_tensor(pts), torch.as_tensor(nrm))
-        metrics = evaluate_grasps(
-            hand, state, torch.as_tensor(pts), sdf, contact=got.contact, reference_contact=contact.to(got.contact)
-        )
-    err = metrics.contact_error
-    rows_metrics = metrics.to_dicts()
-    mass = contact.mean(1)
-    for i, m in enumerate(rows_metrics):
-        m.update(chosen.info[i])
-        m["contact_mass"] = float(mass[i])
-        m["ok"] = grasp_ok(m["max_penetration_mm"], m.get("contact_parts"))
+    targets, _ = build_targets(hand, pts, nrm, given, use_filter=not args.no_filter)
+    chosen = recover_grasps(hand, targets, pts, nrm, sdf, config, num, 1,
+                            rule="physics" if args.energy == "physics" else "energy")
+    rows_metrics = score_grasps(hand, chosen.poses, pts, nrm, sdf, given.contact, info=chosen.info)
     out = Path(args.out)
     gs = GraspSet.from_poses(hand, chosen.poses, object_scale=args.scale, metrics=rows_metrics)
     gs.set_object(args.object, out)
     gs.extra["source_maps"] = str(args.maps)
     save_grasp_file(gs, out)
     ok = sum(bool(m["ok"]) for m in rows_metrics)
+    err = torch.tensor([m["contact_error"] for m in rows_metrics], dtype=torch.float32).mean()
+    mass = float(given.contact.mean(1).mean())
+    pen = max(m["max_penetration_mm"] for m in rows_metrics)
     if args.json:
-        print_json({"out": str(out), "hand": hand.name, "grasps": num, "ok": ok,
-                    "contact_error": float(err.mean()), "contact_mass": float(mass.mean()),
-                    "penetration_mm_max": float(metrics.max_penetration_mm.max())})
+        print_json({"out": str(out), "hand": hand.name, "grasps": num, "ok": ok, "contact_error": float(err),
+                    "contact_mass": mass, "penetration_mm_max": float(pen)})
         return 0
-    print(f"wrote {out}: {num} {hand.name} grasps, {ok} ok; mean contact error {err.mean():.3f} "
-          f"(map mass {float(mass.mean()):.3f}), max penetration {float(metrics.max_penetration_mm.max()):.2f} mm")
+    print(f"wrote {out}: {num} {hand.name} grasps, {ok} ok; mean contact error {err:.3f} "
+          f"(map mass {mass:.3f}), max penetration {pen:.2f} mm")
     return 0

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
+
 from ..errors import CmtError
 from ._common import add_parser, declare_outputs, print_json, print_table
-from .checks import MAX_NUM, MAX_NUM_WHY, MIN_POINTS, Checker, count, declare_checks, positive, template_hint
+from .checks import (MAX_NUM, MAX_NUM_WHY, MIN_POINTS, Checker, count, declare_checks, positive, stderr_note,
+                     template_hint)
 
 #: the example of --help (tests run it as written, from the repository root)
 EXAMPLE = (
@@ -45,7 +48,7 @@ def register(sub) -> None:
     p.add_argument("--sampler", choices=["ddim", "ddpm"], default="ddim", help="diffusion sampler (default ddim)")
     p.add_argument("--sampler-steps", type=count(1), metavar="S", help="denoising steps (default: 50 for ddim, T for ddpm)")
     p.add_argument("--points", type=count(MIN_POINTS), metavar="N", help="object points (default: the model's)")
-    p.add_argument("--steps", type=count(1), default=200, help="recovery steps (default 200)")
+    add_recovery_steps(p)
     p.add_argument("--restarts", type=count(1), default=None,
                    help="recovery restarts per map sample (default 3; 2 with --energy paper)")
     p.add_argument("--samples", type=count(1), default=None, metavar="S",
@@ -71,6 +74,22 @@ def register(sub) -> None:
     p.set_defaults(func=run)
     declare_checks(p, check)
     declare_outputs(p, _outputs)
+
+
+class _OlderStepsFlag(argparse.Action):
+    """``--steps``, the older name of ``--recovery-steps``: still read, with a note."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        stderr_note(parser.prog.split()[-1], "--steps is the older name of --recovery-steps")
+        setattr(namespace, self.dest, values)
+
+
+def add_recovery_steps(p) -> None:
+    """``--recovery-steps`` (and its older name ``--steps``, left out of --help)."""
+    p.add_argument("--recovery-steps", type=count(1), default=200, metavar="S",
+                   help="recovery optimisation steps (default 200)")
+    p.add_argument("--steps", type=count(1), dest="recovery_steps", action=_OlderStepsFlag, default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS)
 
 
 def check(args) -> None:
@@ -112,17 +131,17 @@ def run(args) -> int:
 
     import torch
 
-    from ..transfer import TransferConfig, TransferPipeline
+    from ..transfer import TransferConfig, TransferPipeline, TransferRequest
 
     if args.threads:
         torch.set_num_threads(args.threads)
     try:
         base = TransferConfig.paper() if args.energy == "paper" else TransferConfig()
         config = replace(
-            base, num=args.num, sampler=args.sampler, steps=args.sampler_steps, num_points=args.points,
+            base, sampler=args.sampler, sampler_steps=args.sampler_steps, num_points=args.points,
             use_filter=not args.no_filter, seed=args.seed,
             samples_per_grasp=args.samples or base.samples_per_grasp, selection=args.selection or base.selection,
-        ).with_recovery(steps=args.steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
+        ).with_recovery(steps=args.recovery_steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
     except ValueError as exc:
         raise CmtError(str(exc)) from exc
     align = args.align
@@ -131,12 +150,12 @@ def run(args) -> int:
 
         align = load_alignment_file(align)
     pipe = TransferPipeline(checkpoint=args.checkpoint, device=args.device, config=config)
-    result = pipe.run(
+    result = pipe.run(TransferRequest(
         args.template, args.object, args.task, hand=args.hand, template_object=args.template_object,
         num=args.num, target_scale=args.scale, simulate=args.simulate, simulator=args.simulator,
         protocol=args.protocol, trials=args.trials, workers=args.workers, progress=not args.no_progress,
         align=align,
-    )
+    ))
     grasp_path, maps_path = result.save(args.out)
     pictures = []
     if args.pictures:

@@ -13,6 +13,7 @@ from .model_store import (
     resolve_device,
 )
 from .pipeline import STAGES, TransferError, TransferPipeline, transfer
+from .request import TransferRequest
 from .result import TransferResult, summary_row
 from .task_match import TaskMatch, TaskMatcher, TaskReadAsWarning, UnknownTaskWarning
 
@@ -28,6 +29,7 @@ __all__ = [
     "TransferConfig",
     "TransferError",
     "TransferPipeline",
+    "TransferRequest",
     "TransferResult",
     "UnknownTaskWarning",
     "default_checkpoint",

@@ -25,8 +25,10 @@ class TransferConfig:
     """How :class:`~cmt_core.transfer.TransferPipeline` samples, filters and recovers.
 
     ``num_points``: N, points on the template and the target (default: the model's own
-    ``num_points``). ``sampler``: "ddim" (``steps`` default 50) or "ddpm" (default T, the
-    paper's ancestral sampler). ``batch_size``: maps sampled at once (memory bound).
+    ``num_points``). ``sampler``: "ddim" (``sampler_steps`` default 50) or "ddpm" (default T,
+    the paper's ancestral sampler); the recovery's steps are ``recovery.steps``.
+    ``batch_size``: maps sampled at once (memory bound). ``num``: grasps a run produces when
+    its request does not say.
     """
 
     num: int = 8  #: grasps to produce
@@ -37,7 +39,8 @@ class TransferConfig:
     #: "physics" (penetration gate, then the recovery energy) or "energy" (the energy alone)
     selection: Literal["physics", "energy"] = "physics"
     sampler: Literal["ddim", "ddpm"] = "ddim"
-    steps: int | None = None
+    #: denoising steps of the sampler (None: its default)
+    sampler_steps: int | None = None
     eta: float = 0.0
     num_points: int | None = None
     batch_size: int = 16
@@ -46,7 +49,7 @@ class TransferConfig:
     recovery: RecoveryConfig = PIPELINE_RECOVERY
     seed: int = 0
     #: voxels along the longest side of the target's signed-distance grid (recovery and
-    #: metrics); 64 builds in a quarter of the time of 96 on a CPU
+    #: metrics); coarser than the objects' default grid, which takes longer to build
     sdf_resolution: int = 64
     #: recovered grasps penetrating deeper than this (mm) are flagged ``ok: false``
     max_penetration_mm: float = MAX_PENETRATION_MM
@@ -63,8 +66,8 @@ class TransferConfig:
             raise ValueError(f"num must be at least 1, got {self.num}")
         if self.sampler not in ("ddim", "ddpm"):
             raise ValueError(f"sampler must be 'ddim' or 'ddpm', got {self.sampler!r}")
-        if self.steps is not None and self.steps < 1:
-            raise ValueError(f"steps must be positive, got {self.steps}")
+        if self.sampler_steps is not None and self.sampler_steps < 1:
+            raise ValueError(f"sampler_steps must be positive, got {self.sampler_steps}")
         if self.align not in ("auto", "none"):
             raise ValueError(f"align must be 'auto' or 'none' (or pass a matrix to run()), got {self.align!r}")
         if self.samples_per_grasp < 1:
@@ -75,6 +78,11 @@ class TransferConfig:
             raise ValueError(f"batch_size must be at least 1, got {self.batch_size}")
         if self.num_points is not None and self.num_points < MIN_TARGET_POINTS:
             raise ValueError(f"num_points must be at least {MIN_TARGET_POINTS}, got {self.num_points}")
+
+    @property
+    def steps(self) -> int | None:
+        """The older name of :attr:`sampler_steps`."""
+        return self.sampler_steps
 
     @property
     def candidates_per_grasp(self) -> int:
@@ -90,3 +98,20 @@ class TransferConfig:
     def with_recovery(self, **changes) -> "TransferConfig":
         """A copy whose recovery settings have ``changes`` applied."""
         return replace(self, recovery=replace(self.recovery, **changes))
+
+
+def _accept_older_names(init):
+    """``TransferConfig(steps=S)``, the older name of ``sampler_steps``, still reads."""
+
+    def __init__(self, *args, steps: int | None = None, **kwargs):
+        if steps is not None:
+            if kwargs.get("sampler_steps") not in (None, steps):
+                raise ValueError("give sampler_steps, not both it and its older name steps")
+            kwargs["sampler_steps"] = steps
+        init(self, *args, **kwargs)
+
+    __init__.__doc__ = init.__doc__
+    return __init__
+
+
+TransferConfig.__init__ = _accept_older_names(TransferConfig.__init__)  # type: ignore[method-assign]
