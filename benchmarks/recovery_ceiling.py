@@ -47,7 +47,8 @@ def held_sources(registry, simulator, mesh_path: Path, work: Path, num: int, see
     """ShadowHand grasps on the object that hold in SAPIEN (synthesised once, then read)."""
     from cmt_core.data.user_meshes import load_user_object
     from cmt_core.grasp_file import load_grasp_file, save_grasp_file
-    from cmt_core.synthesis import SynthesisConfig, synthesize_for_task
+    from cmt_core.data.task_synthesis import synthesize_for_task
+    from cmt_core.synthesis import SynthesisConfig
 
     out = work / f"sources_{mesh_path.parent.name}.json"
     if not out.is_file():

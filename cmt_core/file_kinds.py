@@ -21,6 +21,11 @@ from pathlib import Path
 
 from .errors import CmtError
 
+#: the files of a model checkpoint folder: its weights and its model config (named here, below
+#: the model code, so that telling a checkpoint folder needs none of it)
+CHECKPOINT_WEIGHTS = "model.safetensors"
+CHECKPOINT_CONFIG = "config.json"
+
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 CLOUD_SUFFIXES = (".npy", ".xyz")
 #: the bytes read from a JSON file to tell its kind (grasp files hold their keys up front)
@@ -87,9 +92,7 @@ def detect_kind(path: str | Path) -> str:
     if not path.exists():
         return "missing"
     if path.is_dir():
-        from .diffusion.config import CONFIG, WEIGHTS
-
-        if (path / WEIGHTS).is_file() or (path / CONFIG).is_file() or (path / "checkpoints").is_dir():
+        if (path / CHECKPOINT_WEIGHTS).is_file() or (path / CHECKPOINT_CONFIG).is_file() or (path / "checkpoints").is_dir():
             return "checkpoint"
         return "folder"
     suffix = path.suffix.lower()

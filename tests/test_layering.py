@@ -185,6 +185,26 @@ def test_import_graph_has_no_cycle():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
+def folder_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The import graph between the package's folders (``cmt_core.data``, ``cmt_core.synthesis``,
+    ...; a module at the top level is a node of its own)."""
+    def folder(m: str) -> str:
+        return ".".join(m.split(".")[:2])
+
+    out: dict[str, set[str]] = {}
+    for m, deps in graph.items():
+        out.setdefault(folder(m), set()).update(folder(d) for d in deps if folder(d) != folder(m))
+    return out
+
+
+def test_folder_graph_has_no_cycle():
+    """No folder imports, through any chain and lazy imports included, a folder that imports it."""
+    graph = folder_graph(import_graph())
+    assert {"cmt_core.data", "cmt_core.synthesis", "cmt_core.diffusion", "cmt_core.file_kinds"} <= set(graph)
+    cycle = find_cycle(graph)
+    assert cycle is None, "folder-level import loop: " + " -> ".join(cycle)
+
+
 MAX_MODULE_LINES = 600
 
 

@@ -265,7 +265,7 @@ def hammer_file(hammer, tmp_path_factory):
 
 def test_resolve_task_by_text_name_or_parts(hammer_file):
     from cmt_core.data.tasks import tasks_for
-    from cmt_core.synthesis import resolve_task
+    from cmt_core.data.task_synthesis import resolve_task
 
     task = next(t for t in tasks_for("hammer") if t.name == "hammer_nail")
     for spelling in (task.texts[0], task.name, task.key, task):
@@ -280,7 +280,7 @@ def test_resolve_task_refuses_what_the_object_lacks(hammer_file, hammer, tmp_pat
     from cmt_core.data.tasks import UnknownTaskError
     from cmt_core.data.user_meshes import load_user_object
     from cmt_core.errors import MeshError
-    from cmt_core.synthesis import resolve_task
+    from cmt_core.data.task_synthesis import resolve_task
 
     with pytest.raises(UnknownTaskError):
         resolve_task(hammer_file, "fly a kite")
@@ -296,7 +296,7 @@ def test_resolve_task_refuses_what_the_object_lacks(hammer_file, hammer, tmp_pat
 def test_synthesize_for_task_is_synthesis_on_the_task_region(hand, hammer_file):
     """The function's grasp set holds what GraspSynthesis finds on the task's region."""
     from cmt_core.objects.cloud import ObjectCloud
-    from cmt_core.synthesis import synthesize_for_task
+    from cmt_core.data.task_synthesis import synthesize_for_task
 
     cfg = SynthesisConfig(steps=10, restarts=3, max_rounds=1, region_points=1024)
     cloud = ObjectCloud.from_mesh(hammer_file.load_mesh(), 512, seed=0)

@@ -86,7 +86,8 @@ def run(args) -> int:
     from ..data.user_meshes import load_user_object
     from ..objects.cloud import ObjectCloud
     from ..plugins import build_registry
-    from ..synthesis import SynthesisConfig, resolve_task, synthesize_for_task
+    from ..data.task_synthesis import resolve_task, synthesize_for_task
+    from ..synthesis import SynthesisConfig
     from ..synthesis.errors import SynthesisError
 
     import torch

@@ -29,10 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping, get_args, get_origin, get_type_hints
 
-#: the files of a checkpoint folder (:mod:`.checkpoint`): the weights and the model config,
-#: named here so that telling a checkpoint folder needs no model code
-WEIGHTS = "model.safetensors"
-CONFIG = "config.json"
+from ..file_kinds import CHECKPOINT_CONFIG as CONFIG, CHECKPOINT_WEIGHTS as WEIGHTS  # the checkpoint folder's files
 
 BetaSchedule = Literal["linear", "cosine"]
 Cascade = Literal["cascaded", "independent", "unified"]

@@ -1,15 +1,14 @@
 """Analytical grasp synthesis (DexGraspNet-style energy) for any hand, optionally for a task.
 
 See :mod:`cmt_core.synthesis.energy` for the energy and its constants,
-:mod:`cmt_core.synthesis.synthesize` for the optimiser and
-:mod:`cmt_core.synthesis.for_task` for grasps of a labelled object for a task.
+:mod:`cmt_core.synthesis.synthesize` for the optimiser; grasps of a labelled object for a
+task are :mod:`cmt_core.data.task_synthesis` (it reads the task tables of :mod:`cmt_core.data`).
 """
 
 from .config import AcceptanceConfig, AnnealingConfig, SynthesisConfig, SynthesisWeights
 from .contacts import contact_candidates, contact_parts
 from .energy import SynthesisEnergy, SynthesisTerms, force_closure
 from .errors import DatasetError, SynthesisError
-from .for_task import TaskChoice, resolve_task, synthesize_for_task
 from .region import TaskRegion, approach_vector
 from .self_collision import SelfCollision, self_collision_for
 from .synthesize import GraspSynthesis, SynthesisResult
@@ -26,13 +25,10 @@ __all__ = [
     "SynthesisResult",
     "SynthesisTerms",
     "SynthesisWeights",
-    "TaskChoice",
     "TaskRegion",
     "approach_vector",
     "contact_candidates",
     "contact_parts",
     "force_closure",
-    "resolve_task",
     "self_collision_for",
-    "synthesize_for_task",
 ]

@@ -95,7 +95,8 @@ def build_templates(work: str | Path, hands=DEMO_HANDS, *, dest: str | Path | No
     from ..errors import CmtError
     from ..grasp_file import atomic_write_text, save_grasp_file
     from ..plugins import build_registry
-    from ..synthesis import SynthesisConfig, synthesize_for_task
+    from ..data.task_synthesis import synthesize_for_task
+    from ..synthesis import SynthesisConfig
 
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)

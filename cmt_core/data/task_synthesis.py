@@ -16,14 +16,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
 
 from ..errors import MeshError
-from .config import SynthesisConfig
-from .errors import SynthesisError
-from .region import TaskRegion
-from .synthesize import GraspSynthesis
+from ..synthesis.config import SynthesisConfig
+from ..synthesis.errors import SynthesisError
+from ..synthesis.region import TaskRegion
+from ..synthesis.synthesize import GraspSynthesis
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..data.tasks import Task
-    from ..data.user_meshes import UserObject
+    from .tasks import Task
+    from .user_meshes import UserObject
     from ..grasp_file import GraspSet
     from ..hands.model import HandModel
     from ..objects.cloud import ObjectCloud
@@ -43,7 +43,7 @@ def find_object_task(target: "UserObject", text: str) -> "Task":
 
     ``text`` may be the task's name, key or one of its texts (case-insensitive).
     """
-    from ..data.tasks import UnknownTaskError, find_task
+    from .tasks import UnknownTaskError, find_task
 
     for t in target.tasks:
         if text.strip().lower() in (t.name.lower(), t.key.lower(), *(x.strip().lower() for x in t.texts)):
