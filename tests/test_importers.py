@@ -293,7 +293,7 @@ def test_dexgraspbench_import_expresses_the_hand_in_the_object_frame(tmp_path, h
 def test_imported_reference_files(reference_dir, hand, tmp_path):
     """The shared DexGraspNet and DexGraspBench grasps import, one file per scale, and sit on
     their objects (the conventions are right: little penetration, fingertips on the surface)."""
-    from cmt_core.cli.evaluate import load_object_mesh
+    from cmt_core.sim.object_mesh import load_object_mesh
     from cmt_core.grasp_file import load_grasp_file
     from cmt_core.sim.object_geometry import ObjectGeometry
 

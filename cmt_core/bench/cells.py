@@ -78,14 +78,13 @@ class BenchContext:
         key = None if ablation is None else ablation.name
         if key not in self._pipes:
             t = self.profile.transfer
-            cfg = TransferConfig(num_points=t.num_points, steps=t.sampler_steps, recovery=self.recovery_config,
+            cfg = TransferConfig(num_points=t.num_points, sampler_steps=t.sampler_steps, recovery=self.recovery_config,
                                  samples_per_grasp=t.samples_per_grasp,
                                  use_filter=True if ablation is None else ablation.use_filter)
             if ablation is not None and ablation.recovery == "paper":
-                cfg = TransferConfig.paper(num_points=t.num_points, steps=t.sampler_steps)
+                cfg = TransferConfig.paper(num_points=t.num_points, sampler_steps=t.sampler_steps)
             pipe = TransferPipeline(checkpoint=self.checkpoint_for(ablation), registry=self.registry,
-                                    device=self.profile.device, config=cfg)
-            pipe._hands = self._hands  # share loaded hands
+                                    device=self.profile.device, config=cfg, hands=self._hands)
             self._pipes[key] = pipe
         return self._pipes[key]
 

@@ -219,6 +219,7 @@ def run_nn_transfer(ctx, cell) -> MethodOutput:
 
 def run_ours_contact(ctx, cell) -> MethodOutput:
     from ..maps import ObjectMaps
+    from ..transfer.stages import sample_maps
 
     pipe = ctx.pipeline(None)
     model = pipe.model  # loading the model, hands and text encoder is not the method's time
@@ -232,17 +233,10 @@ def run_ours_contact(ctx, cell) -> MethodOutput:
     k = tmaps.batch_size
     per = ctx.profile.transfer.samples_per_grasp
     idx = (torch.arange(cell.grasps * per) // per) % k
-    text = model.encode_text([cell.task_text]) if model.config.ablation.use_text else None
     gen = torch.Generator(device=pipe.device).manual_seed(ctx.seed(cell))
-    b = idx.numel()
-    cond = tmaps[idx]
     with torch.no_grad():
-        got = model.sample(
-            tcloud.points.float()[None].expand(b, -1, -1), cond.contact, cond.part, cond.direction,
-            target.points.float().to(pipe.device)[None].expand(b, -1, -1), text_embedding=text, sampler=pipe.config.sampler,
-            steps=pipe.config.steps, generator=gen, stop_after="contact",
-        )
-    chosen = _recover(ctx, hand, target, ObjectMaps(got["contact"].cpu()), cell.grasps, per,  # contact only
+        got = sample_maps(model, tcloud, tmaps, target, cell.task_text, idx, gen, pipe.config, stop_after="contact")
+    chosen = _recover(ctx, hand, target, ObjectMaps(got.contact.cpu()), cell.grasps, per,  # contact only
                       ctx.recovery_config)
     return MethodOutput(chosen.poses.detach().cpu(), time.perf_counter() - t0, {"template_grasps": k})
 
