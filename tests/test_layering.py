@@ -205,6 +205,28 @@ def test_folder_graph_has_no_cycle():
     assert cycle is None, "folder-level import loop: " + " -> ".join(cycle)
 
 
+def private_imports(source: str) -> list[str]:
+    """Names starting with one underscore that ``source`` imports from another module."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.module != "__future__":
+            found += [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+    return found
+
+
+def test_private_import_finder():
+    assert private_imports("from .data import _PairSource, collate\nimport os\n") == ["_PairSource"]
+    assert private_imports("from __future__ import annotations\nfrom . import __version__\n") == []
+
+
+def test_no_private_name_is_imported_across_modules():
+    """What a module shares is a public name; its underscored names stay its own."""
+    plugins = PACKAGE_DIR.parent / "plugins"
+    files = package_files() + (sorted(plugins.rglob("*.py")) if plugins.is_dir() else [])
+    offenders = {str(p): names for p in files if (names := private_imports(p.read_text(encoding="utf-8")))}
+    assert not offenders, offenders
+
+
 MAX_MODULE_LINES = 600
 
 
