@@ -105,7 +105,7 @@ _DEFAULT_SEEN = ("bottle", "hammer", "mug", "power_drill", "screwdriver", "teapo
 _DEFAULT_UNSEEN = ("bowl", "cup", "knife", "wineglass")
 
 PROFILES: dict[str, BenchProfile] = {
-    # ~15 min on 2 CPU cores (sized from the stage costs in docs/performance.md); the README's figures
+    # ~15 min on 2 CPU cores (sized from the stage costs in docs/performance.md)
     "quick": BenchProfile(
         name="quick", seen=_QUICK_SEEN, unseen=_QUICK_UNSEEN, tasks=1, targets=1, grasps=2,
         hands=("shadowhand", "inspire", "mano"), cross_hands=("inspire", "mano"), cross_objects=1, real_objects=1,
