@@ -1,7 +1,10 @@
 """How well recovery turns maps into grasps that hold, by where the maps come from.
 
-    OMP_NUM_THREADS=1 python benchmarks/recovery_ceiling.py [--objects 025_mug ...] [--hands shadowhand inspire mano]
-        [--num 16] [--energy physics|paper] [--work DIR] [--out benchmarks/results/recovery_ceiling]
+    OMP_NUM_THREADS=1 python benchmarks/recovery_ceiling.py --reference DIR [--objects 025_mug ...]
+        [--hands shadowhand inspire mano] [--num 16] [--energy physics|paper] [--work DIR]
+        [--out benchmarks/results/recovery_ceiling]
+
+``--reference DIR`` is the folder holding ``objects/ycb`` (default ``$CMT_REFERENCE_DIR``).
 
 For each real YCB object and each target hand, SAPIEN lift success (10 trials, default
 physics) of grasps recovered from:
@@ -24,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 import warnings
@@ -34,7 +36,8 @@ import torch
 
 from cmt_core.bench.tables import wilson_interval as wilson
 
-REFERENCE = Path(os.environ.get("CMT_REFERENCE_DIR", Path(__file__).resolve().parents[2] / "shared" / "reference"))
+SOURCES = ("exact", "copy", "model")
+HANDS = ("shadowhand", "inspire", "mano")  #: the default hands, in the order the table lists them
 #: object → (shipped template task, task text)
 OBJECTS = {
     "025_mug": ("hold_handle", "hold the mug by its handle"),
@@ -76,18 +79,18 @@ def nearest_copy(template_points, template_maps, target_points):
 
 def recover_and_simulate(hand, cloud, maps, grasps: int, samples: int, config, simulator, selection: str,
                          init_poses=None):
-    """Recover ``grasps`` grasps (``samples`` rows of ``maps`` each) and lift them in SAPIEN."""
+    """Recover ``grasps`` grasps (``samples`` rows of ``maps`` each) as the pipeline does and
+    lift them in SAPIEN."""
     from cmt_core.recovery.from_maps import build_targets
-    from cmt_core.recovery.recover import GraspRecovery
-    from cmt_core.transfer.selection import select_candidates
+    from cmt_core.transfer.stages import recover_grasps
 
     sdf = cloud.sdf("grid", resolution=64)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # parts a hand lacks are mapped and reported elsewhere
         targets, _ = build_targets(hand, cloud.points, cloud.normals, maps)
         t0 = time.process_time()
-        rec = GraspRecovery(hand, config).recover(targets, sdf, init_poses=init_poses)
-        chosen = select_candidates(hand, rec, cloud.points, cloud.normals, sdf, grasps, samples, rule=selection)
+        chosen = recover_grasps(hand, targets, cloud.points, cloud.normals, sdf, config, grasps, samples,
+                                rule=selection, init_poses=init_poses)
         cpu = time.process_time() - t0
     results = simulator.evaluate(hand, chosen.poses.cpu(), cloud.mesh, protocol="lift", trials=10)
     held = [bool(r.success) for r in results]
@@ -98,7 +101,7 @@ def recover_and_simulate(hand, cloud, maps, grasps: int, samples: int, config, s
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--objects", nargs="+", default=list(OBJECTS), choices=list(OBJECTS))
-    ap.add_argument("--hands", nargs="+", default=["shadowhand", "inspire", "mano"])
+    ap.add_argument("--hands", nargs="+", default=list(HANDS))
     ap.add_argument("--sources", nargs="+", default=["exact", "copy", "model"], choices=["exact", "copy", "model"])
     ap.add_argument("--num", type=int, default=16, help="grasps per cell (default 16)")
     ap.add_argument("--restarts", type=int, default=3, help="restarts per map sample (default 3)")
@@ -107,6 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", default="cmt_ceiling_work", help="held source grasps and finished cells")
     ap.add_argument("--out", default=None, help="write OUT.json and OUT.md")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--reference", default=None,
+                    help="root of the reference data, YCB scans in DIR/objects/ycb (default: $CMT_REFERENCE_DIR)")
+    ap.add_argument("--ycb", default=None, help="the YCB scans' folder itself (default: $CMT_YCB)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
 
@@ -119,8 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     from cmt_core.transfer import TransferConfig, TransferPipeline
     from cmt_core.transfer.assets import template_grasp_file
 
-    if not (REFERENCE / "objects" / "ycb").is_dir():
-        print(f"recovery_ceiling: no YCB objects under {REFERENCE} (set CMT_REFERENCE_DIR)", file=sys.stderr)
+    from cmt_core.bench.data import ycb_root
+
+    ycb = ycb_root(args.ycb, args.reference)
+    if ycb is None or not ycb.is_dir():
+        print(f"recovery_ceiling: no YCB scans {'at ' + str(ycb) if ycb else 'named'}: pass --reference DIR "
+              "(the folder holding objects/ycb), --ycb DIR, or set CMT_REFERENCE_DIR", file=sys.stderr)
         return 1
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -144,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
 
     for obj in args.objects:
         slug, task = OBJECTS[obj]
-        mesh = REFERENCE / "objects" / "ycb" / obj / "nontextured.stl"
+        mesh = ycb / obj / "nontextured.stl"
         if "exact" in args.sources:
             sources = held_sources(registry, simulator, mesh, work, args.num, args.seed)
             source_hand = registry.load_hand(sources.hand)
@@ -188,6 +198,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _row_order(item):
+    """Objects in :data:`OBJECTS` order; per object the exact maps first, then each hand's copy
+    and model rows."""
+    obj, source, hand = item[0].split("/")
+    target = hand.split("->")[-1]
+    return (list(OBJECTS).index(obj) if obj in OBJECTS else len(OBJECTS), obj, source != "exact",
+            HANDS.index(target) if target in HANDS else len(HANDS), target, SOURCES.index(source))
+
+
 def write_report(cells: dict, out: Path, args, k: int) -> None:
     """OUT.json (the cells) and OUT.md (one table: object, maps, hand, held, interval)."""
     from cmt_core.io import atomic_write_text
@@ -196,7 +215,7 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
              "rule; SAPIEN lift, 10 trials, default physics.", "",
              "| object | maps | hand | held | SR [95 % CI] | K | CPU s / grasp | contact-only |",
              "|---|---|---|---|---|---|---|---|"]
-    for key, c in cells.items():
+    for key, c in sorted(cells.items(), key=_row_order):
         obj, source, hand = key.split("/")
         lo, hi = wilson(c["held"], c["n"])
         lines.append(f"| {obj} | {source} | {hand} | {c['held']}/{c['n']} | {c['held'] / max(1, c['n']):.2f} "

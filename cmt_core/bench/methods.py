@@ -117,12 +117,12 @@ def _template(ctx, cell):
 def _recover(ctx, hand, cloud, maps, grasps: int, samples: int, config, *, use_filter=True):
     """``grasps`` grasps of ``hand`` from ``maps`` (an :class:`~cmt_core.maps.ObjectMaps` of
     ``grasps × samples`` rows) on ``cloud``: the best of samples × restarts candidates each."""
-    from ..recovery.from_maps import recover_from_maps
-    from ..transfer.selection import select_candidates
+    from ..recovery.from_maps import build_targets
+    from ..transfer.stages import recover_grasps
 
     sdf = cloud.sdf("grid")
-    rec = recover_from_maps(hand, sdf, cloud.points, cloud.normals, maps, config=config, use_filter=use_filter)
-    return select_candidates(hand, rec, cloud.points, cloud.normals, sdf, grasps, samples)
+    targets, _ = build_targets(hand, cloud.points, cloud.normals, maps, use_filter=use_filter)
+    return recover_grasps(hand, targets, cloud.points, cloud.normals, sdf, config, grasps, samples)
 
 
 def align_clouds(src: np.ndarray, dst: np.ndarray, iterations: int = 15) -> tuple[np.ndarray, np.ndarray]:

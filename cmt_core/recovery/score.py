@@ -14,8 +14,8 @@ the lift test judges, measured on the candidate's final pose (object frame, metr
   about the object's centre in units of its radius): 0 when the contacts can balance any
   push, up to 1 when they all push one way (:func:`wrench_hull_distance`).
 
-:func:`selection_score` combines them into one number per candidate, lower is better;
-:func:`select_best` keeps the best candidate of each group.
+:func:`selection_score` combines them into one number per candidate, lower is better
+(:func:`cmt_core.transfer.selection.select_candidates` keeps the best of each grasp's).
 """
 
 from __future__ import annotations
@@ -152,10 +152,4 @@ def selection_score(features: CandidateFeatures, energy: Tensor | None = None, r
     return GATE_PENALTY * over + energy
 
 
-def select_best(score: Tensor) -> Tensor:
-    """(G, K) scores → (G,) index of the best (lowest) candidate of each group."""
-    return score.argmin(-1)
-
-
-__all__ = ["CandidateFeatures", "candidate_features", "selection_score", "select_best", "wrench_hull_distance",
-           "SCORE_RULES"]
+__all__ = ["CandidateFeatures", "candidate_features", "selection_score", "wrench_hull_distance", "SCORE_RULES"]

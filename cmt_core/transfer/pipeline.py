@@ -261,7 +261,7 @@ class TransferPipeline:
             "recovery_restarts": rcfg.restarts,
             "recovery_energy": rcfg.energy,
             "samples_per_grasp": cfg.samples_per_grasp,
-            "candidates_per_grasp": cfg.samples_per_grasp * rcfg.restarts,
+            "candidates_per_grasp": cfg.candidates_per_grasp,
             "selection": cfg.selection,
             "seed": cfg.seed,
             "checkpoint": str(self.checkpoint_path) if self.checkpoint_path else None,

@@ -175,14 +175,15 @@ def sample_maps(model, template_cloud: ObjectCloud, tmaps: ObjectMaps, target: O
 
 # ----------------------------------------------------------------------------- recover
 def recover_grasps(hand, targets, points: Tensor, normals: Tensor, sdf, recovery_config, grasps: int, samples: int,
-                   *, rule: str = "physics", max_penetration_mm: float = 5.0):
+                   *, rule: str = "physics", max_penetration_mm: float = 5.0, init_poses: Tensor | None = None):
     """Recover every map sample's candidates (:class:`~cmt_core.recovery.GraspRecovery`) and
     keep the best of each grasp's ``samples × restarts``, judged on the object's ``points`` and
-    ``normals`` (N, 3) (:func:`~.selection.select_candidates`)."""
+    ``normals`` (N, 3) (:func:`~.selection.select_candidates`). ``init_poses`` (rows, 9 + D):
+    given starts for some restarts (:meth:`~cmt_core.recovery.GraspRecovery.recover`)."""
     from ..recovery.recover import GraspRecovery
     from .selection import select_candidates
 
-    rec = GraspRecovery(hand, recovery_config).recover(targets, sdf)
+    rec = GraspRecovery(hand, recovery_config).recover(targets, sdf, init_poses=init_poses)
     return select_candidates(hand, rec, points, normals, sdf, grasps, samples, rule=rule,
                              max_penetration_mm=max_penetration_mm)
 
