@@ -11,8 +11,7 @@ import trimesh
 
 from cmt_core.cli import main
 from cmt_core.grasp_file import GraspSet, load_grasp_file, save_grasp_file
-from cmt_core.maps import maps_from_hand
-from cmt_core.maps.io import load_maps
+from cmt_core.maps import load_maps, maps_from_hand
 from cmt_core.objects.cloud import ObjectCloud
 from cmt_core.recovery import constructive_grasp
 from cmt_core.testing import load_registered_hand
@@ -87,11 +86,10 @@ def test_shadowhand_mug_grasps_recovered_by_another_hand(tmp_path, target, energ
     source = load_maps(maps)
     hand = load_registered_hand(target)
     poses = gs.poses(hand)
-    points = torch.as_tensor(source["points"], dtype=torch.float32)
-    normals = torch.as_tensor(source["normals"], dtype=torch.float32)
+    points = source.points
     with torch.no_grad():
-        got = maps_from_hand(hand, hand.forward(poses), points, normals)
-    wanted = torch.as_tensor(source["contact"]) > 0.5
+        got = maps_from_hand(hand, hand.forward(poses), points, source.normals)
+    wanted = source.contact > 0.5
     for i, grasp in enumerate(gs.grasps):
         m = grasp.metrics
         if energy == "paper":

@@ -184,7 +184,7 @@ def test_cmt_show_of_a_moved_file(tmp_path, capsys):
 def test_wrong_kinds_of_file_say_what_they_are(tmp_path):
     import numpy as np
 
-    from cmt_core.maps.io import MapsFileError, load_maps
+    from cmt_core.maps import MapsFileError, load_maps
 
     np.savez(tmp_path / "m.npz", contact=np.zeros((1, 8)))
     with pytest.raises(GraspFileError, match="is a maps file, not a grasp file; pass it to `cmt recover --maps`"):

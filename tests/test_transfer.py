@@ -19,7 +19,7 @@ from cmt_core.diffusion import CascadedTransferModel, ModelConfig
 from cmt_core.diffusion.checkpoint import save_checkpoint
 from cmt_core.errors import CheckpointError, CmtError, MeshError
 from cmt_core.grasp_file import load_grasp_file
-from cmt_core.maps.io import load_maps
+from cmt_core.maps import load_maps
 from cmt_core.plugins import build_registry
 from cmt_core.transfer import (
     STAGES,
@@ -93,8 +93,8 @@ def test_transfer_to_every_registered_hand(pipe, mugs, hand, tmp_path):
     assert torch.allclose(gs.poses(h).double(), result.poses.double().cpu(), atol=1e-5)
     assert gs.object_path().resolve() == target_mesh.resolve()
     saved = load_maps(maps_path)
-    assert saved["contact"].shape == (2, N) and saved["points"].shape == (N, 3)
-    assert saved["template_contact"].shape[1] == N
+    assert saved.contact.shape == (2, N) and saved.points.shape == (N, 3)
+    assert saved.info["template_contact"].shape[1] == N
 
 
 def test_same_seed_same_grasps(tiny_checkpoint, mugs):

@@ -12,8 +12,7 @@ import trimesh
 
 from cmt_core.cli import main
 from cmt_core.grasp_file import GraspSet, save_grasp_file
-from cmt_core.maps import maps_from_hand
-from cmt_core.maps.io import save_maps
+from cmt_core.maps import ObjectMaps, maps_from_hand
 from cmt_core.objects.cloud import ObjectCloud
 from cmt_core.parts import NUM_PARTS
 from cmt_core.plugins import build_registry
@@ -75,9 +74,9 @@ def scene(tmp_path_factory, hand):
     save_grasp_file(GraspSet.from_poses(hand, poses, object_mesh="ball.obj", task="hold the ball"), root / "ball.json")
     with torch.no_grad():
         maps = maps_from_hand(hand, hand.forward(poses), cloud.points, cloud.normals)
-    arrays = {"contact": maps.contact, "part": maps.part, "direction": maps.direction}
-    save_maps(root / "ball_maps.npz", {"points": cloud.points, "normals": cloud.normals, **arrays, "hand": hand.name})
-    save_maps(root / "bare_maps.npz", arrays)  # no points: needs --object
+    bare = ObjectMaps(maps.contact, maps.part, maps.direction)
+    bare.save(root / "ball_maps.npz", points=cloud.points, normals=cloud.normals, hand=hand.name)
+    bare.save(root / "bare_maps.npz")  # no points: needs --object
     return {"root": root, "cloud": cloud, "poses": poses, "maps": maps}
 
 
@@ -229,6 +228,20 @@ def test_show_maps_file_no_html(tmp_path, capsys, scene):
     assert paths == [str(tmp_path / f"ball_maps_map{k}.png") for k in range(2)]
     for p in paths:
         assert_picture(tmp_path / p)
+
+
+def test_show_checks_maps_as_recover_does(tmp_path, capsys, scene):
+    """`cmt show` reads maps files through the same typed reader as `cmt recover`: a part
+    map of fractional ids is refused in one line naming the map, and nothing is drawn."""
+    m = scene["maps"]
+    bad = tmp_path / "fractional_parts.npz"
+    np.savez(bad, points=scene["cloud"].points.numpy(), normals=scene["cloud"].normals.numpy(),
+             contact=m.contact.numpy(), part=m.part.numpy() + 0.5, direction=m.direction.numpy())
+    out = tmp_path / "pictures"
+    code, paths, err = _show(capsys, bad, "--out", out)
+    assert code == 1 and not paths
+    assert "part map must hold whole numbers" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() or not any(out.iterdir())
 
 
 def test_show_maps_without_points_needs_an_object(tmp_path, capsys, scene):

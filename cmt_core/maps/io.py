@@ -7,8 +7,8 @@ Keys: ``points`` (N, 3), ``normals`` (N, 3), one array per map kind of
 ``points``, ``normals`` (or an object mesh to take them from) and ``contact``.
 
 :func:`read_maps_file` and :func:`write_maps_file` are the one reader and writer of the
-format; :func:`cmt_core.maps.load_maps` and :meth:`cmt_core.maps.ObjectMaps.save` build on
-them. ``load_maps`` and ``save_maps`` of this module are the older array-level names.
+format; :func:`cmt_core.maps.load_maps` and :meth:`cmt_core.maps.ObjectMaps.save`, which
+give and take an :class:`~cmt_core.maps.ObjectMaps`, build on them.
 """
 
 from __future__ import annotations
@@ -79,15 +79,3 @@ def read_maps_file(path: str | Path) -> dict[str, Any]:
         if key in out:
             out[key] = str(out[key])
     return out
-
-
-def save_maps(path: str | Path, maps, **extra) -> Path:
-    """Write a maps ``.npz`` atomically from an :class:`~cmt_core.maps.ObjectMaps` or a dict of
-    arrays, ``extra`` after them (the older form of :meth:`ObjectMaps.save`)."""
-    entries = maps.arrays() if hasattr(maps, "arrays") else dict(maps)
-    entries.update(extra)
-    return write_maps_file(path, entries)
-
-
-#: the file's checked arrays by name (the older form of :func:`cmt_core.maps.load_maps`)
-load_maps = read_maps_file

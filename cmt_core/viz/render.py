@@ -110,8 +110,9 @@ def render_grasp_file(
 
 
 # ----------------------------------------------------------------------------- maps files
-def load_maps_points(maps: dict, maps_file: Path, object=None, *, scale: float = 1.0, seed: int = 0):
-    """(N, 3) points and (N, 3) normals (or None) the maps of ``maps`` lie on.
+def load_maps_points(maps, maps_file: Path, object=None, *, scale: float = 1.0, seed: int = 0):
+    """(N, 3) points and (N, 3) normals (or None) the :class:`~cmt_core.maps.ObjectMaps`
+    ``maps`` lie on, as numpy arrays.
 
     The file's own ``points`` win; otherwise ``object`` is sampled with N points and
     ``seed`` (as ``cmt recover`` does), falling back to the file's ``object`` entry when
@@ -119,11 +120,13 @@ def load_maps_points(maps: dict, maps_file: Path, object=None, *, scale: float =
     """
     from ..objects.cloud import ObjectCloud
 
-    n = maps["contact"].shape[1]
-    if "points" in maps:
-        return maps["points"].astype(np.float64), maps.get("normals")
-    if object is None and "object" in maps and Path(maps["object"]).is_file():
-        object = maps["object"]
+    n = maps.num_points
+    if maps.points is not None:
+        normals = None if maps.normals is None else _numpy(maps.normals)
+        return _numpy(maps.points).astype(np.float64), normals
+    named = maps.info.get("object")
+    if object is None and named is not None and Path(named).is_file():
+        object = named
     if object is None:
         raise PictureError(
             f"{maps_file}: the maps file has no 'points'; pass the object they lie on (--object MESH)"
@@ -134,17 +137,16 @@ def load_maps_points(maps: dict, maps_file: Path, object=None, *, scale: float =
     return cloud.points.cpu().numpy().astype(np.float64), cloud.normals.cpu().numpy()
 
 
-def _rows(maps: dict, limit: int) -> list[int]:
-    return list(range(max(1, min(int(limit), maps["contact"].shape[0]))))
+def _rows(maps, limit: int) -> list[int]:
+    return list(range(max(1, min(int(limit), maps.batch_size))))
 
 
-def _row(maps: dict, k: int, points, normals) -> dict:
+def _row(maps, k: int, points, normals) -> dict:
+    """Row ``k`` of an :class:`~cmt_core.maps.ObjectMaps` as numpy arrays (None where absent)."""
     return {
         "points": points,
         "normals": normals,
-        "contact": maps["contact"][k],
-        "part": maps["part"][k] if "part" in maps else None,
-        "direction": maps["direction"][k] if "direction" in maps else None,
+        **{name: None if maps[name] is None else _numpy(maps[name][k]) for name in ("contact", "part", "direction")},
     }
 
 
@@ -165,7 +167,7 @@ def render_maps_file(
     sampled with ``seed``) is needed only when the file has no ``points``. Returns the
     paths written.
     """
-    from ..maps.io import load_maps
+    from ..maps import load_maps
     from .html import save_html
     from .pictures import save_map_figure
 
@@ -175,10 +177,10 @@ def render_maps_file(
     out_dir = Path(out_dir)
     written, scenes = [], []
     rows = _rows(maps, max_maps)
-    hand = f" · {maps['hand']}" if "hand" in maps else ""
+    hand = f" · {maps.info['hand']}" if "hand" in maps.info else ""
     for k in rows:
         row = _row(maps, k, points, normals)
-        title = f"{maps_npz.name} · map {k} of {maps['contact'].shape[0]}{hand} · {len(points)} points"
+        title = f"{maps_npz.name} · map {k} of {maps.batch_size}{hand} · {len(points)} points"
         written.append(save_map_figure(out_dir / f"{maps_npz.stem}_map{k}.png", row["points"], row["contact"],
                                        row["part"], row["direction"], normals=normals, title=title))
         scenes += map_scenes(points, row["contact"], row["part"], row["direction"],
@@ -205,7 +207,7 @@ def render_transfer_files(
     template's when it has more). Writes ``<template>_to_<target>_<k>.png`` and, with
     ``html``, ``<template>_to_<target>.html``. Returns the paths written.
     """
-    from ..maps.io import load_maps
+    from ..maps import load_maps
     from .html import save_html
     from .pictures import save_transfer_figure
 
@@ -219,7 +221,7 @@ def render_transfer_files(
     out_dir = Path(out_dir)
     written, scenes = [], []
     for k in _rows(gm, max_maps):
-        template = dict(_row(tm, k % tm["contact"].shape[0], tp, tn), name=f"template: {files[0].name}")
+        template = dict(_row(tm, k % tm.batch_size, tp, tn), name=f"template: {files[0].name}")
         target = dict(_row(gm, k, gp, gn), name=f"target: {files[1].name}")
         written.append(save_transfer_figure(out_dir / f"{stem}_{k}.png", template, target,
                                             title=f"{files[0].name} → {files[1].name} · map {k}"))
