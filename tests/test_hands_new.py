@@ -18,6 +18,7 @@ from cmt_core import build_registry
 from cmt_core.cli import main as cli_main
 from cmt_core.hands.description import HandDescription, parse_urdf
 from cmt_core.hands.guess import guess_hand
+from cmt_core.hands.primitives import KIND_CODES
 from cmt_core.parts import PART_NAMES
 from cmt_core.testing import HandContractTests
 
@@ -113,12 +114,34 @@ class TestGeneratedMeshHandPackage(GeneratedPackageContract):
 
 
 # ---------------------------------------------------------------------- other families
+def convex_palm_hand(folder: Path) -> Path:
+    """The Ability-like hand of :func:`hand_urdfs.mesh_palm_five_finger_hand` with a palm that
+    no union of boxes, cylinders, capsules and spheres follows within the tolerance: two convex
+    pieces, a slab tapering towards the knuckles and a tetrahedral pad on the little finger's
+    side (an 8-vertex and a 4-vertex hull)."""
+    trimesh = pytest.importorskip("trimesh")
+    urdf = hand_urdfs.mesh_palm_five_finger_hand(folder)
+    trimesh.util.concatenate(convex_palm_pieces()).export(folder / "meshes" / "palm.stl")
+    return urdf
+
+
+def convex_palm_pieces() -> list:
+    """The two pieces of :func:`convex_palm_hand`'s palm (trimesh hulls, the palm link's frame)."""
+    import trimesh
+
+    slab = [(sx * 0.0425, sy * 0.015, 0.0) for sx in (-1, 1) for sy in (-1, 1)]
+    slab += [(sx * 0.03, sy * 0.004 + 0.008, 0.09) for sx in (-1, 1) for sy in (-1, 1)]
+    pad = [(0.03, -0.012, 0.005), (0.03, 0.012, 0.005), (0.03, 0.0, 0.045), (0.06, 0.0, 0.02)]
+    return [trimesh.Trimesh(np.array(v, dtype=float)).convex_hull for v in (slab, pad)]
+
+
 FAMILIES = {
     "opposed3": hand_urdfs.opposed_three_finger_hand,
     "flat3": lambda folder: hand_urdfs.opposed_three_finger_hand(folder, flat=True),
     "flapped5": lambda folder: hand_urdfs.wristed_five_finger_hand(folder, fingers_on_flap=True),
     "wristed5": hand_urdfs.wristed_five_finger_hand,
     "meshpalm5": hand_urdfs.mesh_palm_five_finger_hand,
+    "convexpalm5": convex_palm_hand,
 }
 
 
@@ -141,12 +164,13 @@ class TestGeneratedFamilyPackages(GeneratedPackageContract):
 
 
 def test_installed_package_registers_through_its_entry_point(tmp_path, monkeypatch):
-    """pip installs the generated package with its TOML, URDF and meshes, and cmt finds the
-    hand through the entry point, loading the files from the installed copy."""
+    """pip installs the generated package with its TOML, URDF and meshes (the convex pieces
+    written for its palm included), and cmt finds the hand through the entry point, loading
+    the files from the installed copy."""
     import subprocess
 
     pytest.importorskip("setuptools")  # the build backend, used offline (--no-build-isolation)
-    urdf = hand_urdfs.mesh_palm_five_finger_hand(tmp_path / "src")
+    urdf = convex_palm_hand(tmp_path / "src")
     out = tmp_path / "cmt-meshpalm5"
     assert cli_main(["hands", "new", "--urdf", str(urdf), "--name", "meshpalm5", "--out", str(out)]) == 0
     target = tmp_path / "site"
@@ -154,7 +178,8 @@ def test_installed_package_registers_through_its_entry_point(tmp_path, monkeypat
                     "--target", str(target), str(out)], check=True, capture_output=True)
     installed = target / "cmt_meshpalm5"
     assert {p.name for p in installed.iterdir()} >= {"__init__.py", "meshpalm5.toml", "meshpalm5.urdf", "meshes"}
-    assert sorted(p.name for p in (installed / "meshes").iterdir()) == ["distal.stl", "palm.stl", "wrist.stl"]
+    assert sorted(p.name for p in (installed / "meshes").iterdir()) == ["convex", "distal.stl", "palm.stl", "wrist.stl"]
+    assert sorted(p.name for p in (installed / "meshes" / "convex").iterdir()) == ["palm_base_0.obj", "palm_base_1.obj"]
     monkeypatch.syspath_prepend(str(target))
     try:
         registry = build_registry()
@@ -185,8 +210,8 @@ def test_show_names_approximated_and_unmodelled_links(family_package, capsys):
 
 def test_fits_beyond_the_tolerance_are_flagged():
     """A link whose primitives stay further from its mesh than the fit aims for (the Ability
-    palm: 7.8 mm) says so where the generator explains its fits and in `cmt hands show`;
-    one within the tolerance does not."""
+    palm as primitives alone: 7.8 mm) says so where the generator explains its fits and in
+    `cmt hands show`; one within the tolerance does not."""
     from cmt_core.cli.hands import _approximated_lines
     from cmt_core.hands.fit import FIT_TOLERANCE
     from cmt_core.hands.new_package import beyond_tolerance
@@ -296,21 +321,28 @@ def test_one_primitive_where_one_fits(tmp_path):
     assert [p.kind for p in prims] == ["capsule"] and worst < 0.0006
 
 
-@pytest.mark.parametrize("mesh, most_mm", [("ability_hand/meshes/collision/FB_palm_ref_MIR.obj", 8.0),
-                                           ("barrett_hand/meshes/collision/base_link_cylinder.obj", 1.0),
-                                           ("schunk_hand/meshes/collision/finger_tip.obj", 5.0)])
-def test_real_collision_meshes_fit_closely(mesh, most_mm, reference_dir):
+@pytest.mark.parametrize("mesh, most_mm, convex", [("ability_hand/meshes/collision/FB_palm_ref_MIR.obj", 8.0, False),
+                                                   ("ability_hand/meshes/collision/FB_palm_ref_MIR.obj", 2.0, True),
+                                                   ("barrett_hand/meshes/collision/base_link_cylinder.obj", 1.0, True),
+                                                   ("schunk_hand/meshes/collision/finger_tip.obj", 5.0, False)])
+def test_real_collision_meshes_fit_closely(mesh, most_mm, convex, reference_dir):
     """Real third-party collision meshes (convex decompositions with overlapping and flat
-    pieces): the Ability palm, one capsule 30 mm off at worst, comes within 8 mm; the Barrett
-    palm (a cylinder meshed apart from its caps) and the SVH fingertip within 1 and 5 mm."""
+    pieces): the Ability palm, one capsule 30 mm off at worst, comes within 8 mm as a union of
+    primitives and within 2 mm as its own five convex pieces (``convex``, as `cmt hands new`
+    fits); the Barrett palm (a cylinder meshed apart from its caps, which primitives follow)
+    and the SVH fingertip within 1 and 5 mm."""
     trimesh = pytest.importorskip("trimesh")
     from cmt_core.hands.fit import fit_primitives
 
     path = reference_dir / "hands" / mesh
     if not path.is_file():
         pytest.skip(f"{path} is not present")
-    prims, _, worst = fit_primitives("l", trimesh.load(path, force="mesh"))
+    prims, _, worst = fit_primitives("l", trimesh.load(path, force="mesh"), convex=convex)
     assert worst * 1000 < most_mm, (len(prims), worst)
+    if "barrett" in mesh:
+        assert "convex" not in {p.kind for p in prims}, "primitives within the tolerance are kept"
+    if convex and "ability" in mesh:
+        assert [p.kind for p in prims] == ["convex"] * 5
 
 
 def test_fit_primitives_command(tmp_path, capsys):
@@ -367,3 +399,136 @@ def test_example_plugin_matches_what_hands_new_writes(tmp_path):
     assert {l: p for l, p in guessed.link_parts.items() if l in colliding} == written.link_parts
     assert sum(k.fingertip for k in guessed.keypoints) == sum(k.fingertip for k in written.keypoints) == 3
     assert float(np.dot(guessed.palm.normal, written.palm.normal)) > 0.98
+
+
+# ---------------------------------------------------------------------- convex pieces
+@pytest.fixture(scope="module")
+def convex_package(tmp_path_factory):
+    """(hand, package folder) of `cmt hands new` on :func:`convex_palm_hand`."""
+    urdf = convex_palm_hand(tmp_path_factory.mktemp("src"))
+    out = tmp_path_factory.mktemp("new") / "cmt-convex5"
+    assert cli_main(["hands", "new", "--urdf", str(urdf), "--name", "convex5", "--out", str(out), "--json"]) == 0
+    return registry_of_package(out, "cmt_convex5").load_hand("convex5"), out
+
+
+def _palm_frame_points(hand, n: int, seed: int = 0):
+    """Random points about the palm at the open pose: (world (1, n, 3), palm-link frame (n, 3))."""
+    import torch
+
+    state = hand.forward(hand.make_pose(batch_size=1))
+    T = state.link_transforms[0, hand.link_names.index("palm_base")].double().numpy()
+    local = np.random.default_rng(seed).uniform((-0.05, -0.02, -0.01), (0.07, 0.02, 0.1), size=(n, 3))
+    world = local @ T[:3, :3].T + T[:3, 3]
+    return state, torch.as_tensor(world, dtype=hand.dtype)[None], local
+
+
+def test_convex_pieces_are_written_and_read_back(convex_package):
+    """Where primitives stay over the tolerance, `cmt hands new` keeps the mesh's convex pieces:
+    one OBJ and one ``cmt_convex_N`` collision each; the written URDF reads back as ``convex``
+    primitives, and the hand's distances to them are those of the source pieces' hulls
+    (exact inside; outside never more than the true distance)."""
+    import xml.etree.ElementTree as ET
+
+    import torch
+    import trimesh
+
+    hand, out = convex_package
+    pkg = out / "cmt_convex5"
+    desc = HandDescription.from_file(pkg / "convex5.toml")
+    assert desc.fitted["palm_base"]["kind"] == "convex piece+convex piece" and desc.fitted["palm_base"]["worst_mm"] < 1.0
+    link = next(l for l in ET.parse(pkg / "convex5.urdf").getroot().findall("link") if l.get("name") == "palm_base")
+    cols = link.findall("collision")
+    assert [c.get("name") for c in cols] == ["cmt_convex_0", "cmt_convex_1"]
+    files = [c.find("geometry/mesh").get("filename") for c in cols]
+    assert all(f.startswith("meshes/convex/") and (pkg / f).is_file() for f in files)
+
+    facts = parse_urdf(pkg / "convex5.urdf")
+    assert "palm_base" not in facts.mesh_links()
+    pieces = [p for p in facts.primitives if p.link == "palm_base"]
+    assert [p.kind for p in pieces] == ["convex", "convex"] and sorted(len(p.vertices) for p in pieces) == [4, 8]
+
+    state, world, local = _palm_frame_points(hand, 1500)
+    m = [i for i, l in enumerate(hand.primitive_links.tolist()) if hand.link_names[l] == "palm_base"]
+    assert len(m) == 2 and (hand.primitive_kinds[m] == KIND_CODES["convex"]).all()
+    ours = hand.primitive_distances(world, state.link_transforms)[0, m].double().min(0).values.numpy()
+    ref = np.min([-trimesh.proximity.signed_distance(piece, local) for piece in convex_palm_pieces()], axis=0)
+    inside = ref < -1e-5
+    assert 200 < inside.sum() < len(ref) - 200
+    assert np.abs(ours[inside] - ref[inside]).max() < 2e-5  # float32 model, trimesh's query to micrometres
+    assert (ours[~inside] > -2e-5).all() and (ours[~inside] <= ref[~inside] + 2e-5).all()
+    with torch.no_grad():
+        whole = hand.signed_distance(state, world)[0].double().numpy()
+    assert (whole <= ours + 1e-7).all(), "the hand's signed distance is the least over its primitives"
+
+
+def test_sapien_mounts_the_convex_pieces(convex_package):
+    """SAPIEN (CPU physics) loads the written URDF with one convex shape per convex piece, on
+    the same link, with the piece's own vertices."""
+    sapien = pytest.importorskip("sapien")
+    from cmt_plugins.simulators.sapien_sim.mounting import convex_shape_count, mounted_urdf
+
+    hand, out = convex_package
+    urdf = out / "cmt_convex5" / "convex5.urdf"
+    assert convex_shape_count(urdf) == {"palm_base": 2}
+    mount, _ = mounted_urdf(urdf, out / "mounted")
+    scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
+    loader = scene.create_urdf_loader()
+    loader.fix_root_link = True
+    robot = loader.load(str(mount))
+    links = {l.get_name(): l for l in robot.get_links()}
+    shapes = [s for s in links["palm_base"].get_collision_shapes()
+              if isinstance(s, sapien.physx.PhysxCollisionShapeConvexMesh)]
+    assert len(shapes) == 2
+    model = [p for p in parse_urdf(urdf).primitives if p.link == "palm_base"]
+    for shape in shapes:
+        pose = shape.get_local_pose().to_transformation_matrix()
+        v = np.asarray(shape.get_vertices(), dtype=np.float64) * np.asarray(shape.get_scale()) @ pose[:3, :3].T + pose[:3, 3]
+        assert any(len(v) == len(p.vertices) and np.abs(np.sort(v, 0) - np.sort(np.asarray(p.vertices) @
+                   p.origin_matrix()[:3, :3].T + p.origin_matrix()[:3, 3], 0)).max() < 1e-6 for p in model)
+
+
+def test_self_collision_with_convex_pieces(convex_package):
+    """Fingers curled into the tapered palm press into its convex piece: the self-penetration
+    term sees it, as deep as trimesh measures that point inside the source piece, with a
+    gradient on the finger joints; at the open pose nothing penetrates."""
+    import torch
+    import trimesh
+
+    from cmt_core.synthesis.self_collision import self_collision_for
+
+    hand, _ = convex_package
+    term = self_collision_for(hand)
+    convex = hand.primitive_kinds == KIND_CODES["convex"]
+    assert term.mask[convex].any(), "finger points are checked against the palm's convex pieces"
+    _, hi = hand.joint_limits
+    curled = hand.make_pose(joints=hi[None].to(hand.dtype)).requires_grad_(True)
+    for pose, deep in ((hand.make_pose(batch_size=1), False), (curled, True)):
+        state = hand.forward(pose)
+        d = term._all(state)[0].detach()  # (M, Q)
+        depth = float(torch.relu(-d[convex]).max())
+        assert (depth > 0.002) == deep, depth
+    m, q = divmod(int(torch.argmin(torch.where(convex[:, None], d, torch.inf)).item()), d.shape[1])
+    T = state.link_transforms[0, hand.primitive_links[m]].detach().double().numpy()
+    point = state.surface_points[0, term.points[q]].detach().double().numpy()
+    local = (point - T[:3, 3]) @ T[:3, :3]
+    ref = max(float(trimesh.proximity.signed_distance(piece, local[None])[0]) for piece in convex_palm_pieces())
+    assert abs(ref - depth) < 5e-5, (ref, depth)
+    energy = term(state).sum()
+    (grad,) = torch.autograd.grad(energy, curled)
+    fingers = [i for i, n in enumerate(hand.joint_names) if not n.startswith("thumb")]
+    assert float(energy.detach()) > 0 and grad[0, 9:][fingers].abs().sum() > 0  # pose: 9 root entries, joints
+
+
+def test_convex_collision_errors_name_the_file(tmp_path):
+    """A ``cmt_convex`` collision whose file is missing, or flat, is refused naming the link,
+    the file and the fix."""
+    from cmt_core.errors import DescriptionError
+
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    for name, match in (("missing.obj", r"link 'palm': convex piece 'missing.obj' not found; put the mesh file"),
+                        ("flat.obj", r"link 'palm': convex piece 'flat.obj': .*not in one plane")):
+        urdf = tmp_path / "hand.urdf"
+        urdf.write_text(f'<robot name="h"><link name="palm"><collision name="cmt_convex_0"><geometry>'
+                        f'<mesh filename="{name}"/></geometry></collision></link></robot>')
+        with pytest.raises(DescriptionError, match=match):
+            parse_urdf(urdf)

@@ -90,8 +90,12 @@ class ArticulatedHand(HandModel):
         self.primitives = list(primitives)
         prim = primitives_to_tensors(self.primitives, index)
         self._prim_kinds = prim["kinds"].to(self.device)
+        #: (M,) kind code of each collision primitive (:data:`~cmt_core.hands.primitives.KIND_CODES`)
+        self.primitive_kinds = self._prim_kinds
         self._prim_dims = prim["dims"].to(self.device, self.dtype)
         self._prim_origins = prim["origins"].to(self.device, self.dtype)
+        #: (M, F, 4) face planes of the convex pieces, None when the hand has none
+        self._prim_planes = prim["planes"].to(self.device, self.dtype) if "planes" in prim else None
         self.primitive_links = prim["links"].to(self.device)
 
         open_pose = self.make_pose(batch_size=1)
@@ -104,7 +108,7 @@ class ArticulatedHand(HandModel):
             raise ValueError(
                 f"{self.name}: no collision primitive lies on a link with a canonical part "
                 f"(mapped links: {sorted(link_parts)}): map links that collide (box, cylinder, sphere, capsule, "
-                "or a mesh, which cmt fits; `cmt hands fit-primitives` shows the fit)"
+                "convex piece, or a mesh, which cmt fits; `cmt hands fit-primitives` shows the fit)"
             )
         total_area = sum(p.area for p in surface_prims)
         oversample = 6 * num_surface_points
@@ -233,7 +237,7 @@ class ArticulatedHand(HandModel):
         Tm = link_transforms[:, self.primitive_links] @ self._prim_origins  # (B, M, 4, 4)
         R, t = Tm[..., :3, :3], Tm[..., :3, 3]
         local = (points[:, None, :, :] - t[:, :, None, :]) @ R  # (B, M, N, 3) = Rᵀ(p − t)
-        return local_signed_distance(self._prim_kinds, self._prim_dims, local)
+        return local_signed_distance(self._prim_kinds, self._prim_dims, local, self._prim_planes)
 
     def primitive_pair_distances(self, points: Tensor, primitives: Tensor, link_transforms: Tensor) -> Tensor:
         """points (B, K, 3), primitive indices (B, K), link transforms (B, L, 4, 4) → (B, K)
@@ -244,7 +248,8 @@ class ArticulatedHand(HandModel):
         local = ((points - t)[..., None, :] @ R)[..., 0, :]  # Rᵀ(p − t), (B, K, 3)
         b, k = primitives.shape
         flat = primitives.reshape(-1)
-        d = local_signed_distance(self._prim_kinds[flat], self._prim_dims[flat], local.reshape(-1, 1, 3))
+        planes = None if self._prim_planes is None else self._prim_planes[flat]
+        d = local_signed_distance(self._prim_kinds[flat], self._prim_dims[flat], local.reshape(-1, 1, 3), planes)
         return d.reshape(b, k)
 
     def keypoint_link(self, keypoint: str) -> str | None:

@@ -33,6 +33,9 @@ Format (all lengths in metres, angles in radians; paths relative to the file)::
 Link names with dots or other punctuation must be quoted keys (``"link_3.0" = "index_distal"``).
 A mapped link whose URDF collision includes meshes gets primitives fitted to them when
 the hand loads (:mod:`cmt_core.hands.fit`; ``URDFHand.approximated`` says how close).
+A mesh collision named ``cmt_convex...`` (``<collision name="cmt_convex_0">``) is a convex
+piece instead, kept as it is: cmt's model collides with its convex hull, as simulators do
+(``cmt hands new`` writes them for a link that primitives do not follow closely).
 
 Every problem raises :class:`~cmt_core.errors.DescriptionError` naming the file and the fix.
 """
@@ -51,7 +54,7 @@ from ..errors import DescriptionError
 from ..parts import part_id
 from .articulated import Keypoint
 from .model import PalmFrame
-from .primitives import Primitive
+from .primitives import CONVEX_COLLISION, Primitive, convex_piece, read_convex_vertices
 from .urdf_tools import rpy_matrix
 
 
@@ -268,12 +271,25 @@ def _origin(elem) -> np.ndarray:
     return out
 
 
+def _convex_collision(urdf: Path, link: str, filename: str, found: Path | None, scale, origin) -> Primitive:
+    """The ``convex`` primitive of a ``<collision name="cmt_convex...">`` mesh."""
+    if found is None:
+        raise DescriptionError(f"URDF {urdf}: link {link!r}: convex piece {filename!r} not found; put the mesh "
+                               "file where the URDF names it (relative to the URDF)")
+    try:
+        return convex_piece(link, read_convex_vertices(found, scale), origin)
+    except ValueError as exc:
+        raise DescriptionError(f"URDF {urdf}: link {link!r}: convex piece {filename!r}: {exc}") from None
+
+
 def parse_urdf(path: str | Path) -> UrdfFacts:
-    """Links, joints, collision primitives and mimic tags of a URDF (no mesh loading).
+    """Links, joints, collision primitives and mimic tags of a URDF.
 
     Collision ``<mesh>`` elements are listed in :attr:`UrdfFacts.meshes`, not loaded: cmt's
     hands use primitives (box, cylinder, sphere, and SAPIEN's ``<capsule radius length>``),
-    fitted to a mapped link's meshes when the hand loads (:mod:`cmt_core.hands.fit`).
+    fitted to a mapped link's meshes when the hand loads (:mod:`cmt_core.hands.fit`). A mesh
+    collision named ``cmt_convex...`` is a convex piece: its file's vertices are read and it is
+    a ``convex`` primitive (their hull), as simulators collide with it.
     """
     path = Path(path)
     try:
@@ -324,5 +340,9 @@ def parse_urdf(path: str | Path) -> UrdfFacts:
                 scale = tuple(float(v) for v in g.get("scale", "1 1 1").split())
                 scale = scale * 3 if len(scale) == 1 else scale
                 fn = g.get("filename", "")
-                meshes.append(MeshCollision(l.get("name"), fn, resolve_mesh_path(path, fn), scale, origin))
+                found = resolve_mesh_path(path, fn)
+                if (c.get("name") or "").startswith(CONVEX_COLLISION):
+                    prims.append(_convex_collision(path, l.get("name"), fn, found, scale, origin))
+                else:
+                    meshes.append(MeshCollision(l.get("name"), fn, found, scale, origin))
     return UrdfFacts(roots[0], links, tuple(joints), tuple(prims), tuple(mimic), tuple(meshes))

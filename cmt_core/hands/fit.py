@@ -30,6 +30,14 @@ with a thumb pocket, a phalanx with a pad), the link gets several primitives:
   in two (k-means of the points inside it), up to :data:`MAX_PIECES` primitives; the union
   with the smallest worst deviation wins.
 
+Where even the closest union stays over the tolerance and the link is asked for
+(``convex=True``, as ``cmt hands new`` does), the mesh's convex pieces themselves are tried:
+each piece's convex hull, simplified to at most
+:data:`~cmt_core.hands.primitives.MAX_HULL_VERTICES` vertices within
+:data:`~cmt_core.hands.primitives.HULL_TOLERANCE` of it
+(:func:`~cmt_core.hands.primitives.simplified_hull`), as ``convex`` primitives; they replace
+the union when closer.
+
 A union is measured like one primitive: outer-surface samples to the union's signed distance
 (the smallest over its primitives), and samples of each primitive's surface that lie outside
 the others to the mesh.
@@ -43,18 +51,22 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable
+from xml.sax.saxutils import escape
 
 import numpy as np
-import torch
 
 from ..errors import DescriptionError
 from .primitives import (
-    KIND_CODES,
+    CONVEX_COLLISION,
     Primitive,
+    convex_hull,
+    convex_piece,
     farthest_point_indices,
-    local_signed_distance,
     primitive_origin,
     sample_primitive_surface,
+    signed_distances,
+    simplified_hull,
+    write_convex_obj,
 )
 
 #: surface samples drawn from each link's meshes
@@ -67,6 +79,8 @@ FIT_TOLERANCE = 0.004
 MAX_PIECES = 12
 #: neighbouring pieces of a cut mesh share the samples within this distance (m) of their border
 PIECE_OVERLAP = 0.003
+#: most convex pieces kept for one link
+MAX_CONVEX_PIECES = 8
 
 
 @dataclass(frozen=True)
@@ -81,12 +95,17 @@ class PrimitiveFit:
 
     @property
     def kind(self) -> str:
-        """The primitives' kinds, e.g. ``capsule`` or ``box+box+cylinder``."""
-        return "+".join(p.kind for p in self.primitives)
+        """The primitives' kinds, e.g. ``capsule``, ``box+box+cylinder`` or ``convex piece+convex piece``."""
+        return "+".join("convex piece" if p.kind == "convex" else p.kind for p in self.primitives)
 
     def summary(self) -> str:
-        shapes = "; ".join(f"{p.kind} " + "(" + ", ".join(f"{d * 1000:.1f}" for d in p.dims if d > 0) + " mm)"
-                           for p in self.primitives)
+        def shape(p):
+            extent = ", ".join(f"{d * 1000:.1f}" for d in p.dims if d > 0)
+            if p.kind == "convex":
+                return f"convex piece ({extent} mm, {len(p.vertices)} vertices)"
+            return f"{p.kind} ({extent} mm)"
+
+        shapes = "; ".join(shape(p) for p in self.primitives)
         pieces = f"{len(self.primitives)} primitives: " if len(self.primitives) > 1 else ""
         return (f"{self.link}: {pieces}{shapes} fitted to {', '.join(self.meshes)}; "
                 f"mean deviation {self.mean_mm:.1f} mm, worst {self.worst_mm:.1f} mm")
@@ -188,12 +207,7 @@ def _candidates(link: str, pts: np.ndarray) -> list[Primitive]:
 
 def _mesh_distance(prim: Primitive, pts: np.ndarray) -> np.ndarray:
     """(S,) |signed distance| of points (link frame) to a primitive's surface (metres)."""
-    o = prim.origin_matrix()
-    local = (pts - o[:3, 3]) @ o[:3, :3]
-    return local_signed_distance(
-        torch.tensor([KIND_CODES[prim.kind]]), torch.tensor([prim.dims], dtype=torch.float64),
-        torch.as_tensor(local, dtype=torch.float64)[None],
-    )[0].abs().numpy()
+    return np.abs(signed_distances((prim,), pts)[0])
 
 
 def _deviation(prim: Primitive, pts: np.ndarray, back_distance, rng: np.random.Generator) -> tuple[float, float]:
@@ -238,34 +252,38 @@ def fit_primitive(link: str, points: np.ndarray, mesh=None, seed: int = 0) -> tu
 
 def _union_distance(prims: tuple[Primitive, ...], pts: np.ndarray) -> np.ndarray:
     """(S,) |signed distance| of points (link frame) to a union of primitives (its smallest SDF)."""
-    o = np.stack([p.origin_matrix() for p in prims])
-    local = np.einsum("mji,msj->msi", o[:, :3, :3], pts[None] - o[:, None, :3, 3])
-    sd = local_signed_distance(
-        torch.tensor([KIND_CODES[p.kind] for p in prims]), torch.tensor([p.dims for p in prims], dtype=torch.float64),
-        torch.as_tensor(local, dtype=torch.float64),
-    )
-    return sd.min(dim=0).values.abs().numpy()
+    return np.abs(signed_distances(prims, pts).min(0))
+
+
+def _exact_union_distance(prims: tuple[Primitive, ...], pts: np.ndarray) -> np.ndarray:
+    """:func:`_union_distance` with a convex piece's distance measured to its faces (its own
+    signed distance is a lower bound outside it)."""
+    sd = signed_distances(prims, pts)
+    for i, p in enumerate(prims):
+        if p.kind == "convex":
+            import trimesh
+
+            _, tri, _ = convex_hull(p.vertices)
+            hull = trimesh.Trimesh(tri.reshape(-1, 3), np.arange(len(tri) * 3).reshape(-1, 3))
+            hull.merge_vertices()
+            o = p.origin_matrix()
+            sd[i] = -trimesh.proximity.signed_distance(hull, (pts - o[:3, 3]) @ o[:3, :3])  # trimesh: + inside
+    return np.abs(sd.min(0))
 
 
 def _union_deviation(prims: tuple[Primitive, ...], pts: np.ndarray, back_distance,
                      rng: np.random.Generator) -> tuple[float, float]:
     """(mean, worst) symmetric deviation (m) between a union of primitives and a mesh's samples;
     a primitive's surface inside another primitive is not the union's surface and is skipped."""
-    if len(prims) == 1:
+    if len(prims) == 1 and prims[0].kind != "convex":
         return _deviation(prims[0], pts, back_distance, rng)
-    there = _union_distance(prims, pts)
+    there = _exact_union_distance(prims, pts)
     area = np.array([p.area for p in prims])
     own = []
     for i, p in enumerate(prims):
         s, _ = sample_primitive_surface(p, max(50, int(2000 * area[i] / area.sum())), rng)
         rest = prims[:i] + prims[i + 1:]
-        o = np.stack([q.origin_matrix() for q in rest])
-        local = np.einsum("mji,msj->msi", o[:, :3, :3], s[None] - o[:, None, :3, 3])
-        sd = local_signed_distance(
-            torch.tensor([KIND_CODES[q.kind] for q in rest]), torch.tensor([q.dims for q in rest], dtype=torch.float64),
-            torch.as_tensor(local, dtype=torch.float64),
-        ).min(dim=0).values.numpy()
-        own.append(s[sd > -1e-4])
+        own.append(s[signed_distances(rest, s).min(0) > -1e-4] if rest else s)
     own = np.concatenate(own)
     back = back_distance(own) if len(own) else np.zeros(1)
     return float(there.mean() + back.mean()) / 2, float(max(there.max(), back.max()))
@@ -391,12 +409,15 @@ def _outer_samples(pieces, seed: int) -> tuple[np.ndarray, np.ndarray, list[np.n
 
 
 def fit_primitives(link: str, mesh, seed: int = 0, tolerance: float | None = None,
-                   max_pieces: int | None = None) -> tuple[tuple[Primitive, ...], float, float]:
+                   max_pieces: int | None = None, convex: bool = False) -> tuple[tuple[Primitive, ...], float, float]:
     """Primitives for one link's collision mesh (link frame): (primitives, mean m, worst m).
 
     One primitive where it is within ``tolerance`` of the mesh at worst; otherwise one for
     each piece of the mesh's outer surface, its convex pieces or k-means clusters (see the
-    module docstring): the fewest within the tolerance, else the closest.
+    module docstring): the fewest within the tolerance, else the closest. With ``convex``,
+    where even the closest stays over the tolerance, the mesh's convex pieces themselves
+    (``convex`` primitives, each simplified by
+    :func:`~cmt_core.hands.primitives.simplified_hull`) when they come closer.
     """
     import trimesh
 
@@ -420,9 +441,22 @@ def fit_primitives(link: str, mesh, seed: int = 0, tolerance: float | None = Non
     best = ((prim,), *measure((prim,)))
     if best[2] <= tolerance:
         return best
+    best = _greedy_union(link, mesh, pieces, pts, normals, shares, measure, best, tolerance, max_pieces, seed)
+    if convex and best[2] > tolerance and len(pieces) <= MAX_CONVEX_PIECES:
+        # boxes, spheres, cylinders and capsules stay too far from the mesh: its convex pieces
+        with np.errstate(invalid="ignore", divide="ignore"):
+            hulls = tuple(convex_piece(link, simplified_hull(np.asarray(p.vertices))) for p in pieces)
+        kept = (hulls, *measure(hulls))
+        if kept[2] < best[2]:
+            best = kept
+    return best
+
+
+def _greedy_union(link, mesh, pieces, pts, normals, shares, measure, best, tolerance, max_pieces, seed):
+    """The greedy cuts of :func:`fit_primitives`: start from the mesh's pieces (or the whole),
+    fit each, and cut the piece the union misses most in two (k-means of the points inside it)
+    until within the tolerance; the closest union (or ``best``, one primitive)."""
     outside = _outside_distance(pts, normals)
-    # greedy cuts: start from the mesh's pieces (or the whole), fit each, and cut the piece the
-    # union misses most in two (k-means of the points inside it) until within the tolerance
     solids = pieces if 1 < len(shares) <= max_pieces else [mesh]
     groups = list(shares) if len(solids) > 1 else [pts]
     volumes = [_volume_samples(p, 1500, seed) for p in solids]
@@ -451,11 +485,14 @@ def fit_primitives(link: str, mesh, seed: int = 0, tolerance: float | None = Non
         fitted[i:i + 1] = [_fit_piece(link, h, outside, seed, v) for h, v in zip(halves, inner)]
 
 
-def fit_link_meshes(facts, links: Iterable[str] | None = None, seed: int = 0) -> dict[str, PrimitiveFit]:
+def fit_link_meshes(facts, links: Iterable[str] | None = None, seed: int = 0,
+                    convex: bool = False) -> dict[str, PrimitiveFit]:
     """Fit primitives to the collision meshes of each link of a URDF (:class:`UrdfFacts`)
     that has any.
 
     links: restrict to these links (e.g. the links a description maps to parts); default all.
+    convex: keep a link's convex pieces where primitives stay over the tolerance
+    (:func:`fit_primitives`); the URDF written then names their mesh files.
     Returns ``{link: PrimitiveFit}`` in URDF link order.
     """
     wanted = set(facts.mesh_links())
@@ -468,16 +505,18 @@ def fit_link_meshes(facts, links: Iterable[str] | None = None, seed: int = 0) ->
         meshes = [m for m in facts.meshes if m.link == link]
         key = tuple((str(m.path), m.scale, m.origin) for m in meshes)
         if key not in done:  # fingers often share one mesh: fit it once
-            done[key] = fit_primitives(link, link_mesh(meshes), seed=seed)
+            done[key] = fit_primitives(link, link_mesh(meshes), seed=seed, convex=convex)
         prims, mean, worst = done[key]
         out[link] = PrimitiveFit(link, tuple(replace(p, link=link) for p in prims), tuple(m.filename for m in meshes),
                                  worst * 1000, mean * 1000)
     return out
 
 
-def urdf_collision_elements(prim: Primitive) -> list[str]:
+def urdf_collision_elements(prim: Primitive, mesh_file: str | None = None, index: int = 0) -> list[str]:
     """URDF ``<collision>`` elements (text) of a primitive; a capsule is written as a cylinder
-    and two spheres (the same solid), which every URDF reader understands."""
+    and two spheres (the same solid), which every URDF reader understands; a convex piece as
+    a ``<collision name="cmt_convex_INDEX">`` naming ``mesh_file`` (its hull, written apart by
+    :func:`~cmt_core.hands.primitives.write_convex_obj`)."""
     import math
 
     def origin(m: np.ndarray) -> str:
@@ -490,11 +529,16 @@ def urdf_collision_elements(prim: Primitive) -> list[str]:
         xyz = " ".join(f"{v:.6g}" for v in m[:3, 3])
         return f'<origin xyz="{xyz}" rpy="{roll:.6g} {pitch:.6g} {yaw:.6g}"/>'
 
-    def element(m, geometry):
-        return f"<collision>{origin(m)}<geometry>{geometry}</geometry></collision>"
+    def element(m, geometry, name=""):
+        named = f' name="{name}"' if name else ""
+        return f"<collision{named}>{origin(m)}<geometry>{geometry}</geometry></collision>"
 
     o = prim.origin_matrix()
     a, b, c = prim.dims
+    if prim.kind == "convex":
+        if mesh_file is None:
+            raise ValueError(f"link {prim.link!r}: a convex piece is written as a mesh file: give mesh_file")
+        return [element(o, f'<mesh filename="{escape(mesh_file, {chr(34): "&quot;"})}"/>', f"{CONVEX_COLLISION}_{index}")]
     if prim.kind == "box":
         return [element(o, f'<box size="{a:.6g} {b:.6g} {c:.6g}"/>')]
     if prim.kind == "sphere":
@@ -509,14 +553,21 @@ def urdf_collision_elements(prim: Primitive) -> list[str]:
     return out
 
 
+#: where :func:`write_fitted_urdf` puts convex pieces' mesh files, relative to the URDF written
+CONVEX_DIR = "meshes/convex"
+
+
 def write_fitted_urdf(urdf: str | Path, fits: dict[str, PrimitiveFit], out: str | Path) -> Path:
     """Copy a URDF with each fitted link's mesh collisions replaced by its primitive(s).
 
     The link's primitive collisions, visuals and everything else stay as they are, so
-    simulators and cmt's model then collide with the same geometry.
+    simulators and cmt's model then collide with the same geometry. Convex pieces are written
+    as OBJ files under :data:`CONVEX_DIR` beside ``out``.
     """
+    import re
     import xml.etree.ElementTree as ET
 
+    out = Path(out)
     tree = ET.parse(str(urdf))
     for link in tree.getroot().findall("link"):
         fit = fits.get(link.get("name"))
@@ -526,9 +577,13 @@ def write_fitted_urdf(urdf: str | Path, fits: dict[str, PrimitiveFit], out: str 
             geom = col.find("geometry")
             if geom is not None and len(geom) and geom[0].tag == "mesh":
                 link.remove(col)
-        for prim in fit.primitives:
-            for text in urdf_collision_elements(prim):
+        for i, prim in enumerate(fit.primitives):
+            mesh_file = None
+            if prim.kind == "convex":
+                mesh_file = f"{CONVEX_DIR}/{re.sub(r'[^A-Za-z0-9_.-]', '_', fit.link)}_{i}.obj"
+                (out.parent / mesh_file).parent.mkdir(parents=True, exist_ok=True)
+                write_convex_obj(prim, out.parent / mesh_file)
+            for text in urdf_collision_elements(prim, mesh_file, i):
                 link.append(ET.fromstring(text))
-    out = Path(out)
     tree.write(str(out), encoding="utf-8", xml_declaration=True)
     return out

@@ -5,7 +5,9 @@ Layout of ``OUT`` for hand ``NAME`` (module ``cmt_NAME``)::
     OUT/pyproject.toml              entry point ``cmt`` -> cmt_NAME, package data
     OUT/cmt_NAME/__init__.py        the cmt_register_hands hook and the lazy loader
     OUT/cmt_NAME/NAME.urdf          the URDF, mesh paths made relative to it; collision
-                                    meshes of mapped links replaced by fitted primitives
+                                    meshes of mapped links replaced by fitted primitives, or
+                                    by the mesh's convex pieces where primitives stay over the
+                                    tolerance (meshes/convex/*.obj)
     OUT/cmt_NAME/NAME.toml          the guessed description (:mod:`cmt_core.hands.guess`)
     OUT/cmt_NAME/meshes/...         every mesh the URDF names
     OUT/tests/test_NAME_contract.py cmt's hand contract for the new hand
@@ -127,7 +129,7 @@ def beyond_tolerance(worst_mm: float, pieces: int) -> str:
     if round(worst_mm, 1) <= FIT_TOLERANCE * 1000:
         return ""
     return (f"; more than the {FIT_TOLERANCE * 1000:.0f} mm aimed for ({pieces} primitives came closest of the "
-            f"unions of up to {MAX_PIECES} tried)")
+            f"unions of up to {MAX_PIECES} tried, and of the mesh's convex pieces)")
 
 
 def write_plugin_package(urdf: str | Path, name: str, out: str | Path, *, left: bool = False,
@@ -168,7 +170,7 @@ def _write(urdf: Path, name: str, out: Path, module: str, package_dir: Path, *, 
     # into the copied URDF, so that simulators and cmt's model collide with the same geometry
     facts = parse_urdf(copied)
     palm, above, _, _ = find_palm(facts, urdf.name)
-    fits = fit_link_meshes(facts, links=[l for l in facts.links if l not in above])
+    fits = fit_link_meshes(facts, links=[l for l in facts.links if l not in above], convex=True)
     if fits:
         write_fitted_urdf(copied, fits, copied)
     fitted = {l: {"kind": f.kind, "pieces": len(f.primitives), "mesh": ", ".join(f.meshes), "worst_mm": f.worst_mm, "mean_mm": f.mean_mm}

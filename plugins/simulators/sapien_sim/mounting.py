@@ -14,6 +14,11 @@ The mounted URDF also
   joint, mimic ones included, to the value the hand model's full joint dict gives it;
 - gives a tiny inertia to links that have neither inertia nor collision geometry (frames),
   which PhysX cannot simulate at zero mass.
+
+Collision meshes stay: SAPIEN gives each mesh file one convex shape, its convex hull. A link's
+convex pieces (``<collision name="cmt_convex_N">``, one file each, see
+:mod:`cmt_core.hands.primitives`) therefore collide in PhysX exactly as in cmt's model.
+:func:`convex_shape_count` counts them, to check a mounted hand against its model.
 """
 
 from __future__ import annotations
@@ -50,6 +55,19 @@ def root_link(robot: ET.Element) -> str:
     if len(roots) != 1:
         raise ValueError(f"URDF has {len(roots)} root links ({roots}); a hand URDF needs exactly one")
     return roots[0]
+
+
+def convex_shape_count(urdf_path: str | Path) -> dict[str, int]:
+    """``{link: convex pieces}`` of a URDF's ``cmt_convex`` collisions (links without: absent)."""
+    from cmt_core.hands.primitives import CONVEX_COLLISION
+
+    out: dict[str, int] = {}
+    for link in ET.parse(str(urdf_path)).getroot().findall("link"):
+        n = sum(1 for c in link.findall("collision") if (c.get("name") or "").startswith(CONVEX_COLLISION)
+                and c.find("geometry/mesh") is not None)
+        if n:
+            out[link.get("name")] = n
+    return out
 
 
 def mounted_urdf(urdf_path: str | Path, out_dir: str | Path | None = None) -> tuple[Path, str]:
