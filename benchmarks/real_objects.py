@@ -95,12 +95,12 @@ def main(argv: list[str] | None = None) -> int:
 
     from cmt_core.data.categories.labelled import load_labelled
     from cmt_core.maps import maps_from_hand
-    from cmt_core.transfer import TransferConfig, TransferPipeline
+    from cmt_core.transfer import TransferPipeline
     from cmt_core.transfer.assets import TEMPLATES_DIR, template_grasp_file
     from cmt_core.transfer.demo import DEMO_TASK
 
     torch.set_num_threads(1)
-    pipe = TransferPipeline(checkpoint=args.checkpoint, config=TransferConfig(num=args.num))
+    pipe = TransferPipeline(checkpoint=args.checkpoint)
     template = template_grasp_file(args.hand) or template_grasp_file("shadowhand")
     labelled = load_labelled(TEMPLATES_DIR / "template_mug.ply")
     tcloud = pipe.load_object(TEMPLATES_DIR / "template_mug.ply", what="template")

@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     cells_file = work / f"cells_{args.energy}.json"
     cells = json.loads(cells_file.read_text()) if cells_file.is_file() else {}
     k = args.samples * args.restarts
-    pipe = TransferPipeline(config=TransferConfig(num=args.num, samples_per_grasp=args.samples))
+    pipe = TransferPipeline(config=TransferConfig(samples_per_grasp=args.samples))
     registry = pipe.registry
     simulator = registry.load_simulator("sapien")
     selection = "physics" if args.energy == "physics" else "energy"

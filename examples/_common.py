@@ -59,7 +59,7 @@ def parser(doc: str, *, target: bool = True) -> argparse.ArgumentParser:
 def pipeline(args) -> TransferPipeline:
     """The transfer pipeline the options ask for (model loaded on first use)."""
     base = TransferConfig.paper() if args.energy == "paper" else TransferConfig()
-    config = replace(base, num=args.num, num_points=args.points, seed=args.seed)
+    config = replace(base, num_points=args.points, seed=args.seed)
     config = config.with_recovery(steps=args.steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
     return TransferPipeline(checkpoint=args.checkpoint, device=args.device, config=config)
 

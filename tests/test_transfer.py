@@ -427,3 +427,35 @@ def test_recovery_steps_have_one_name_and_the_older_flag_still_reads(capsys):
     assert TransferConfig(steps=12).sampler_steps == 12 == TransferConfig(sampler_steps=12).steps
     with pytest.raises(ValueError, match="not both"):
         TransferConfig(steps=3, sampler_steps=4)
+
+
+def test_the_number_of_grasps_is_the_requests(pipe, mugs, recwarn):
+    """``num`` belongs to the request: it wins over the deprecated ``TransferConfig.num``,
+    which is read (with a DeprecationWarning naming the request) only when the request gives
+    none; neither given: DEFAULT_NUM. A count below one is refused, 0 included."""
+    from dataclasses import replace as dc_replace
+
+    from cmt_core.transfer import TransferRequest
+    from cmt_core.transfer.request import DEFAULT_NUM
+
+    template_mesh, target_mesh = mugs
+    request = TransferRequest(template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, template_object=template_mesh,
+                              align="none")
+    assert TransferConfig().num is None and not [w for w in recwarn if w.category is DeprecationWarning]
+    assert request.check() == DEFAULT_NUM == 8
+    assert request.check(3) == 3 and dc_replace(request, num=2).check(3) == 2 == dc_replace(request, num=2).check()
+    for bad in (0, -1):
+        with pytest.raises(TransferError, match="at least 1"):
+            dc_replace(request, num=bad).check(3)
+    with pytest.warns(DeprecationWarning, match="pass num on the request") as caught:
+        old = small_config(num=3)  # built, then copied by replace() in with_recovery
+    assert {w.filename for w in caught} == {__file__}, "the warnings name the caller's line, not dataclasses'"
+    with pytest.raises(ValueError, match="at least 1"):
+        TransferConfig(num=0)
+    saved = pipe.config
+    try:
+        pipe.config = old
+        assert pipe.run(request).poses.shape[0] == 3, "the config's num when the request gives none"
+        assert pipe.run(dc_replace(request, num=1)).poses.shape[0] == 1, "the request's num wins"
+    finally:
+        pipe.config = saved

@@ -244,7 +244,7 @@ def run_ours_contact(ctx, cell) -> MethodOutput:
 def run_ours(ctx, cell) -> MethodOutput:
     ablation = get_ablation(cell.ablation) if cell.ablation else None
     pipe = ctx.pipeline(ablation)
-    pipe.config = replace(pipe.config, seed=ctx.seed(cell), num=cell.grasps)
+    pipe.config = replace(pipe.config, seed=ctx.seed(cell))
     ctx.hand(cell.hand), ctx.hand(cell.template_hand)
     target = ctx.transfer_cloud(cell, pipe.num_points)
     _warm_text(pipe.model, cell.task_text)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import sys
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -27,11 +30,14 @@ class TransferConfig:
     ``num_points``: N, points on the template and the target (default: the model's own
     ``num_points``). ``sampler``: "ddim" (``sampler_steps`` default 50) or "ddpm" (default T,
     the paper's ancestral sampler); the recovery's steps are ``recovery.steps``.
-    ``batch_size``: maps sampled at once (memory bound). ``num``: grasps a run produces when
-    its request does not say.
+    ``batch_size``: maps sampled at once (memory bound). How many grasps a run returns is the
+    request's ``num`` (:class:`~cmt_core.transfer.TransferRequest`), not a setting here;
+    ``num`` is still read for older callers, with a :class:`DeprecationWarning`, and only
+    when the request gives none.
     """
 
-    num: int = 8  #: grasps to produce
+    #: deprecated: pass ``num`` on the request; used only when the request gives none
+    num: int | None = None
     #: map samples drawn per returned grasp; with ``recovery.restarts`` restarts each, a
     #: returned grasp is the best of samples × restarts candidates by ``selection``
     samples_per_grasp: int = 2
@@ -62,8 +68,12 @@ class TransferConfig:
     align: Literal["auto", "none"] = "auto"
 
     def __post_init__(self) -> None:
-        if self.num < 1:
-            raise ValueError(f"num must be at least 1, got {self.num}")
+        if self.num is not None:
+            if self.num < 1:
+                raise ValueError(f"num must be at least 1, got {self.num}")
+            warnings.warn("TransferConfig.num is deprecated: pass num on the request (TransferRequest(..., num=N) "
+                          "or pipe.run(..., num=N)); the request's num wins when both are given",
+                          DeprecationWarning, stacklevel=_caller_level())
         if self.sampler not in ("ddim", "ddpm"):
             raise ValueError(f"sampler must be 'ddim' or 'ddpm', got {self.sampler!r}")
         if self.sampler_steps is not None and self.sampler_steps < 1:
@@ -98,6 +108,20 @@ class TransferConfig:
     def with_recovery(self, **changes) -> "TransferConfig":
         """A copy whose recovery settings have ``changes`` applied."""
         return replace(self, recovery=replace(self.recovery, **changes))
+
+
+def _caller_level() -> int:
+    """The ``stacklevel`` of the first frame outside this module and :mod:`dataclasses`
+    (``__post_init__``, the generated ``__init__``, its wrapper, ``replace``), so that a
+    warning names the line that built the config."""
+    def inside(code) -> bool:
+        return code.co_filename in (__file__, dataclasses.__file__) or (
+            code.co_filename == "<string>" and code.co_name == "__init__")  # the generated __init__
+
+    frame, level = sys._getframe(1), 1
+    while frame is not None and inside(frame.f_code):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def _accept_older_names(init):

@@ -114,7 +114,7 @@ def run_demo(
 
     from ..io import in_flight
 
-    config = replace(config or TransferConfig(), num=num, seed=seed)
+    config = replace(config or TransferConfig(), seed=seed)
     pipe = TransferPipeline(checkpoint=checkpoint, registry=registry, device=device, config=config)
     with _inputs_removed_on_failure(out) as (written, stack):
         template_mesh, target_mesh = demo_objects(out, written)

@@ -48,7 +48,7 @@ from ..maps import ObjectMaps
 from ..objects.cloud import ObjectCloud
 from .config import TransferConfig
 from .model_store import load_transfer_model, resolve_device
-from .request import TransferRequest
+from .request import DEFAULT_NUM, TransferRequest
 from .result import TransferResult
 from .scoring import Thresholds, add_simulation, score_grasps
 from .stages import (
@@ -283,10 +283,10 @@ def _in_target_frame(poses, maps: ObjectMaps, alignment) -> tuple[torch.Tensor, 
     return poses, maps
 
 
-def transfer(template_grasps, target_object, task: str, *, hand: str | None = None, num: int = 8,
+def transfer(template_grasps, target_object, task: str, *, hand: str | None = None, num: int = DEFAULT_NUM,
              checkpoint: str | Path | None = None, device: str = "cpu", **kwargs) -> TransferResult:
     """One-call form of :meth:`TransferPipeline.run` with the shipped (or named) model."""
-    pipe = TransferPipeline(checkpoint=checkpoint, device=device, config=TransferConfig(num=num))
+    pipe = TransferPipeline(checkpoint=checkpoint, device=device)
     return pipe.run(TransferRequest(template_grasps, target_object, task, hand=hand, num=num, **kwargs))
 
 

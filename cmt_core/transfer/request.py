@@ -10,6 +10,9 @@ from typing import Any
 from ..grasp_file import GraspSet, load_grasp_file
 from .stages import TransferError
 
+#: grasps a transfer returns when its request gives no ``num``
+DEFAULT_NUM = 8
+
 
 @dataclass(frozen=True)
 class TransferRequest:
@@ -18,10 +21,10 @@ class TransferRequest:
     ``task``, as ``num`` grasps of ``hand``.
 
     ``hand``: default the template's hand. ``template_object``: default the mesh the grasp
-    file names (then at the file's scale unless ``template_scale`` is given). ``num``:
-    default the pipeline config's ``num``. ``align``: the target's frame alignment (default
-    the config's): "auto", "none", a (4, 4) rigid transform from the target's frame to the
-    template's, or a file holding one. ``simulate``: also run ``simulator`` (default: the
+    file names (then at the file's scale unless ``template_scale`` is given). ``num``: the
+    grasps returned (default :data:`DEFAULT_NUM`; see :meth:`check`). ``align``: the
+    target's frame alignment (default the config's): "auto", "none", a (4, 4) rigid transform
+    from the target's frame to the template's, or a file holding one. ``simulate``: also run ``simulator`` (default: the
     best available) with ``protocol``, ``trials`` and ``workers``.
     """
 
@@ -41,9 +44,12 @@ class TransferRequest:
     workers: int = 1
     progress: bool = False
 
-    def check(self, default_num: int) -> int:
-        """The number of grasps to produce; refuses an empty task or a count below one."""
-        num = int(self.num or default_num)
+    def check(self, config_num: int | None = None) -> int:
+        """The number of grasps to produce: the request's ``num``; when it gives none, the
+        deprecated ``TransferConfig.num`` (``config_num``), else :data:`DEFAULT_NUM`.
+        Refuses an empty task or a count below one."""
+        num = self.num if self.num is not None else config_num
+        num = DEFAULT_NUM if num is None else int(num)
         if num < 1:
             raise TransferError(f"num must be at least 1, got {num}")
         if not isinstance(self.task, str) or not self.task.strip():
