@@ -1,10 +1,10 @@
 """Reductions over a last axis of three coordinates, in the form CPUs run fastest.
 
 On CPUs, torch reduces a short last axis several times slower than it multiplies by a
-vector: for (64, 512, 3) tensors on two threads, ``(a * b).sum(-1)`` took 0.33 ms and
-``(a * b) @ ones(3)`` 0.10 ms (``torch.linalg.vector_norm(a, dim=-1)``: 0.20 ms). The hot
+vector, so a sum over three coordinates is written as a product with ``ones(3)``. The hot
 loops of grasp recovery (contact and direction terms, the grid SDF, the nearest-point search)
-read dot products and lengths of 3-vectors this way.
+read dot products and lengths of 3-vectors this way; the figures are in
+``docs/performance.md`` (``benchmarks/bench_vec3.py``).
 
 These are meant for values without autograd or inside custom autograd functions: ``norm3``
 has an infinite derivative at 0, as ``sqrt`` does.
