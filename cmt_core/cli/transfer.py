@@ -14,6 +14,10 @@ EXAMPLE = (
     "cmt transfer --template cmt_core/assets/templates/mug_hold_handle_shadowhand.json "
     "--object cmt_core/assets/templates/template_mug.ply --task 'hold the mug by its handle' "
     "--hand inspire --num 4 --out out/mug_inspire.json\n"
+    "  cmt transfer --template cmt_core/assets/templates/mug_hold_handle_shadowhand.json "
+    "--object cmt_core/assets/templates/template_mug.ply --task 'hold the mug by its handle' "
+    "--hand inspire --num 4 --selection sim --check-simulator geometry --out out/mug_inspire_checked.json"
+    "   # each grasp the best of 3 candidates by a short simulation\n"
     "  cmt transfer --template cmt_core/assets/templates/mug_hold_handle_mano.json --object scan.obj "
     "--scale 0.001 --align none --task 'hold the mug by its handle' --simulate --out out/scan.json   "
     "# your scan, in mm"
@@ -57,8 +61,16 @@ def register(sub) -> None:
     p.add_argument("--energy", choices=["physics", "paper"], default="physics",
                    help="recovery energy: 'physics' (default: adds object-in-hand penetration, self-penetration and "
                         "closure) or 'paper' (the paper's energy, one sample, restarts chosen by energy)")
-    p.add_argument("--selection", choices=["physics", "energy"], default=None,
-                   help="how candidates are ranked: 'physics' (penetration gate, then energy; default) or 'energy'")
+    p.add_argument("--selection", choices=["physics", "energy", "sim"], default=None,
+                   help="how candidates are ranked: 'physics' (penetration gate, then energy; default), 'energy', "
+                        "or 'sim' ('physics', then a short simulation of each grasp's best candidates keeps the "
+                        "one held most; costs simulation time)")
+    p.add_argument("--check-candidates", type=count(1), default=None, metavar="N",
+                   help="with --selection sim: best-scoring candidates simulated per grasp (default 3)")
+    p.add_argument("--check-trials", type=count(1), default=None, metavar="N",
+                   help="with --selection sim: trials per checked candidate (default 3)")
+    p.add_argument("--check-simulator", metavar="NAME",
+                   help="with --selection sim: simulator of the check (default: --simulator, else the best available)")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--simulate", action="store_true", help="evaluate the grasps in the default simulator")
     p.add_argument("--simulator", metavar="NAME", help="simulator for --simulate (default: best available)")
@@ -110,6 +122,15 @@ def check(args) -> None:
         c.simulator(args.simulator)
     elif args.simulator is not None:
         c.simulator(args.simulator)
+    checks_given = [f for f in ("check_candidates", "check_trials", "check_simulator") if getattr(args, f) is not None]
+    if checks_given and args.selection != "sim":
+        flags = ", ".join("--" + f.replace("_", "-") for f in checks_given)
+        raise CmtError(f"{flags} set how --selection sim checks candidates; add --selection sim or drop them")
+    if args.selection == "sim":
+        c.simulator(args.check_simulator or args.simulator)
+        if kind == "point cloud":
+            raise CmtError(f"--selection sim simulates candidates on the target's mesh, and {args.object} is a "
+                           "point cloud; pass a mesh or choose another --selection")
     if args.align not in ("auto", "none"):
         c.exists(args.align, "--align")
     c.checkpoint(args.checkpoint)
@@ -132,6 +153,7 @@ def run(args) -> int:
     import torch
 
     from ..transfer import TransferConfig, TransferPipeline, TransferRequest
+    from ..transfer.config import SimCheck
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -141,6 +163,9 @@ def run(args) -> int:
             base, sampler=args.sampler, sampler_steps=args.sampler_steps, num_points=args.points,
             use_filter=not args.no_filter, seed=args.seed,
             samples_per_grasp=args.samples or base.samples_per_grasp, selection=args.selection or base.selection,
+            sim_check=SimCheck(
+                candidates=args.check_candidates or SimCheck.candidates, trials=args.check_trials or SimCheck.trials,
+                simulator=args.check_simulator or args.simulator),
         ).with_recovery(steps=args.recovery_steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
     except ValueError as exc:
         raise CmtError(str(exc)) from exc

@@ -3,7 +3,7 @@
 See :class:`TransferPipeline` and ``cmt transfer --help``.
 """
 
-from .config import MIN_TARGET_POINTS, TransferConfig
+from .config import MIN_TARGET_POINTS, SimCheck, TransferConfig
 from .model_store import (
     CHECKPOINT_ENV,
     SHIPPED_CHECKPOINT,
@@ -22,6 +22,7 @@ __all__ = [
     "MIN_TARGET_POINTS",
     "SHIPPED_CHECKPOINT",
     "STAGES",
+    "SimCheck",
     "DeviceUnavailableError",
     "TaskMatch",
     "TaskMatcher",

@@ -20,7 +20,31 @@ MIN_TARGET_POINTS = 256
 PIPELINE_RECOVERY = RecoveryConfig.preset("physics", steps=200, restarts=3)
 #: the paper's recovery: its energy, two restarts of one map sample chosen by energy
 PAPER_RECOVERY = RecoveryConfig.preset("paper", steps=200, restarts=2)
-SELECTION_RULES = ("physics", "energy")
+#: "sim" ranks as "physics" does, then simulates the best candidates (:mod:`.sim_check`)
+SELECTION_RULES = ("physics", "energy", "sim")
+
+
+@dataclass(frozen=True)
+class SimCheck:
+    """How ``selection="sim"`` checks candidates (:mod:`cmt_core.transfer.sim_check`)."""
+
+    #: best-scoring candidates of each grasp simulated (at most K)
+    candidates: int = 3
+    #: protocol trials per checked candidate
+    trials: int = 3
+    #: simulator of the check (None: the best available, as ``--simulate`` picks)
+    simulator: str | None = None
+    protocol: str = "lift"
+
+    def __post_init__(self) -> None:
+        if self.candidates < 1:
+            raise ValueError(f"the simulation check needs at least 1 candidate per grasp, got {self.candidates}")
+        if self.trials < 1:
+            raise ValueError(f"the simulation check needs at least 1 trial, got {self.trials}")
+
+    def to_dict(self) -> dict:
+        return {"candidates": self.candidates, "trials": self.trials, "simulator": self.simulator,
+                "protocol": self.protocol}
 
 
 @dataclass(frozen=True)
@@ -42,8 +66,12 @@ class TransferConfig:
     #: returned grasp is the best of samples × restarts candidates by ``selection``
     samples_per_grasp: int = 2
     #: how candidates are ranked (:func:`cmt_core.recovery.score.selection_score`):
-    #: "physics" (penetration gate, then the recovery energy) or "energy" (the energy alone)
-    selection: Literal["physics", "energy"] = "physics"
+    #: "physics" (penetration gate, then the recovery energy), "energy" (the energy alone),
+    #: or "sim": "physics", then a short simulation of each grasp's best candidates picks the
+    #: one held most (``sim_check``; a user option that spends simulation time)
+    selection: Literal["physics", "energy", "sim"] = "physics"
+    #: how the "sim" selection checks candidates
+    sim_check: SimCheck = field(default_factory=SimCheck)
     sampler: Literal["ddim", "ddpm"] = "ddim"
     #: denoising steps of the sampler (None: its default)
     sampler_steps: int | None = None
@@ -93,6 +121,12 @@ class TransferConfig:
     def steps(self) -> int | None:
         """The older name of :attr:`sampler_steps`."""
         return self.sampler_steps
+
+    @property
+    def score_rule(self) -> str:
+        """The rule of :func:`~cmt_core.recovery.score.selection_score` that ranks candidates
+        (``"sim"`` ranks as ``"physics"`` before its check)."""
+        return "physics" if self.selection == "sim" else self.selection
 
     @property
     def candidates_per_grasp(self) -> int:

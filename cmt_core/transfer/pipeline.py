@@ -64,7 +64,8 @@ from .stages import (
 )
 from .task_match import TaskMatch, TaskMatcher
 
-STAGES = ("maps", "sampling", "filter", "recovery", "metrics", "simulation")
+#: timed stages of a run; "check" is the simulation check of ``selection="sim"`` (0 otherwise)
+STAGES = ("maps", "sampling", "filter", "recovery", "check", "metrics", "simulation")
 
 
 @contextmanager
@@ -196,6 +197,8 @@ class TransferPipeline:
             target_own = self.load_object(req.target_object, scale=req.target_scale, what="target")
             alignment, target = self.align_target(tcloud, target_own, req.align)
             tmaps = self.template_maps(grasps, tcloud)
+            # the simulated mesh, before any sampling: a point-cloud target is refused here
+            sim_mesh = simulation_mesh(target_own, target, alignment) if req.simulate or cfg.selection == "sim" else None
         per = cfg.samples_per_grasp
         # sample j serves returned grasp j // per, conditioned on template grasp (j // per) mod K
         sample_template = (torch.arange(num * per) // per) % tmaps.batch_size
@@ -212,7 +215,13 @@ class TransferPipeline:
         with _timed(timings, "recovery"):  # includes the target's signed-distance grid (cached per cloud)
             sdf = target.sdf("grid", resolution=cfg.sdf_resolution)
             chosen = recover_grasps(target_hand, targets, target.points, target.normals, sdf, rcfg, num, per,
-                                    rule=cfg.selection, max_penetration_mm=cfg.max_penetration_mm)
+                                    rule=cfg.score_rule, max_penetration_mm=cfg.max_penetration_mm)
+        if cfg.selection == "sim":
+            from .sim_check import check_by_simulation
+
+            with _timed(timings, "check"):
+                chosen = check_by_simulation(self.registry, target_hand, chosen, sim_mesh, cfg.sim_check,
+                                             seed=cfg.seed + 1, workers=req.workers, progress=req.progress)
         rows = chosen.sample_rows
         with _timed(timings, "metrics"):
             metrics = score_grasps(target_hand, chosen.poses, target.points, target.normals, sdf,
@@ -222,7 +231,7 @@ class TransferPipeline:
         if req.simulate:
             with _timed(timings, "simulation"):
                 sim_results, sim_name = simulate_grasps(
-                    self.registry, target_hand, chosen.poses, simulation_mesh(target_own, target, alignment),
+                    self.registry, target_hand, chosen.poses, sim_mesh,
                     simulator=req.simulator, protocol=req.protocol, trials=req.trials, workers=req.workers,
                     seed=cfg.seed, progress=req.progress)
             add_simulation(metrics, sim_results, self.thresholds)
@@ -263,6 +272,7 @@ class TransferPipeline:
             "samples_per_grasp": cfg.samples_per_grasp,
             "candidates_per_grasp": cfg.candidates_per_grasp,
             "selection": cfg.selection,
+            **({"sim_check": cfg.sim_check.to_dict()} if cfg.selection == "sim" else {}),
             "seed": cfg.seed,
             "checkpoint": str(self.checkpoint_path) if self.checkpoint_path else None,
             "alignment": alignment.to_dict(),
