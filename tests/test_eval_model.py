@@ -75,10 +75,12 @@ def test_cli_scores_a_checkpoint_beside_the_baselines(pairs, tmp_path, capsys):
     train(pairs, run, model_config=TINY, progress=False,
           train_config=TrainConfig(batch_size=4, max_steps=3, val_at_start=False, val_every=100, checkpoint_every=100,
                                    val_objects="_0007$"))
-    assert cmt_main(["eval-model", "--checkpoint", str(run), "--data", str(pairs), "--steps", "3", "--json",
+    assert cmt_main(["eval-model", "--checkpoint", str(run), "--data", str(pairs), "--sampler-steps", "3", "--json",
                      "--no-progress"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["split"] == "seen" and out["held_out"] == "_0007$" and out["pairs"] > 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["split"] == "seen" and out["held_out"] == "_0007$" and out["pairs"] > 0 and out["sampler_steps"] == 3
+    assert "older name" not in captured.err
     rows = out["rows"]
     assert set(rows) == {"model", "nearest copy (normalised)", "nearest copy (metres)", "all-zero contact"}
     for row in rows.values():
@@ -87,9 +89,35 @@ def test_cli_scores_a_checkpoint_beside_the_baselines(pairs, tmp_path, capsys):
     sens = out["template_sensitivity"]
     assert sens["pairs"] > 0 and sens["model_change"] >= 0 and sens["copy_change"] > 0
     assert cmt_main(["eval-model", "--checkpoint", str(run), "--data", str(pairs), "--split", "unseen", "--steps", "2",
-                     "--no-progress"]) == 0
-    text = capsys.readouterr().out
+                     "--no-progress"]) == 0  # the older name of --sampler-steps still reads, with a note
+    captured = capsys.readouterr()
+    text = captured.out
     assert "unseen pairs" in text and "nearest copy (normalised)" in text and "template sensitivity" in text
+    assert "DDIM-2" in text
+    assert captured.err.strip().splitlines() == ["cmt eval-model: --steps is the older name of --sampler-steps"]
+
+
+def test_sampler_steps_flag_and_its_older_name(capsys):
+    """``cmt eval-model --sampler-steps`` is the sampler's steps, as on ``cmt transfer``;
+    ``--steps`` sets the same, hidden from --help, with a note."""
+    from cmt_core.cli import build_parser
+
+    parser = build_parser()
+    base = ["eval-model", "--data", "d"]
+    assert parser.parse_args(base).sampler_steps == 50
+    assert parser.parse_args([*base, "--sampler-steps", "7"]).sampler_steps == 7
+    assert capsys.readouterr().err == ""
+    old = parser.parse_args([*base, "--steps", "9"])
+    assert old.sampler_steps == 9 and not hasattr(old, "steps")
+    assert "--steps is the older name of --sampler-steps" in capsys.readouterr().err
+    assert parser.parse_args(["transfer", "--template", "t.json", "--object", "o.ply", "--task", "x", "--out", "o.json",
+                              "--sampler-steps", "7"]).sampler_steps == 7, "the same name as cmt transfer's"
+    with pytest.raises(SystemExit):
+        parser.parse_args([*base, "--steps", "0"])
+    with pytest.raises(SystemExit):
+        parser.parse_args(["eval-model", "--help"])
+    shown = capsys.readouterr().out
+    assert "--sampler-steps" in shown and "--steps " not in shown
 
 
 def test_cli_without_pairs_of_the_split_says_what_to_build(tmp_path, capsys):

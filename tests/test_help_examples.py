@@ -94,3 +94,18 @@ def test_help_cites_only_the_projects_own_documents():
         assert "DESIGN" not in text and "../shared" not in text, f"cmt {name} --help cites a file outside the project"
         for doc in re.findall(r"docs/[\w.-]+\.md", text):
             assert (ROOT / doc).is_file(), f"cmt {name} --help cites {doc}, which does not exist"
+
+
+def test_help_examples_use_current_flag_names():
+    """A flag kept only as an older name (hidden from --help, e.g. ``cmt eval-model --steps``,
+    now ``--sampler-steps``) appears in no example."""
+    from cmt_core.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    hidden = {name: {o for a in sp._actions if a.help == argparse.SUPPRESS for o in a.option_strings}
+              for name, sp in sub.choices.items()}
+    assert "--steps" in hidden["eval-model"] and "--sampler-steps" not in hidden["eval-model"]
+    for command, example in EXAMPLES:
+        used = {w.split("=", 1)[0] for w in cmt_argv(example) if w.startswith("--")}
+        assert not used & hidden[command], f"`cmt {command} --help` example uses an older flag name: {example}"

@@ -232,3 +232,17 @@ def fail(message: str) -> None:
 
 def stderr_note(command: str, message: str) -> None:
     print(f"cmt {command}: {message}", file=sys.stderr)
+
+
+def add_older_name(p: argparse.ArgumentParser, older: str, flag: str) -> None:
+    """``older``, a flag's older name, left out of --help: it sets what ``flag`` (already
+    added to ``p``) sets, and prints a one-line note that it is the older name."""
+    dest = next(a.dest for a in p._actions if flag in a.option_strings)
+    kind = next(a.type for a in p._actions if flag in a.option_strings)
+
+    class OlderName(argparse.Action):
+        def __call__(self, parser, namespace, values, option_string=None):
+            stderr_note(parser.prog.split()[-1], f"{older} is the older name of {flag}")
+            setattr(namespace, self.dest, values)
+
+    p.add_argument(older, type=kind, dest=dest, action=OlderName, default=argparse.SUPPRESS, help=argparse.SUPPRESS)

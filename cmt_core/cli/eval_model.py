@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ._common import add_parser, print_json
-from .checks import Checker, count, declare_checks
+from .checks import Checker, add_older_name, count, declare_checks
 
 COLUMNS = ("contact_rms", "contact_iou", "part_acc", "direction_cos")
 
@@ -13,7 +13,7 @@ def register(sub) -> None:
         sub,
         "eval-model",
         "score a transfer-model checkpoint on held-out map pairs, next to no-learning baselines",
-        "cmt eval-model --data data/pairs --split seen\n"
+        "cmt eval-model --data data/pairs --split seen --sampler-steps 20   # a quicker look\n"
         "  cmt eval-model --checkpoint runs/cmt --data data/pairs --split unseen --json",
         description=(
             "Sample the target maps of held-out pairs (DDIM) and score them: contact RMS, contact IoU "
@@ -31,7 +31,9 @@ def register(sub) -> None:
     p.add_argument("--held-out", metavar="REGEX",
                    help="object ids held out of training (default: the checkpoint's train.val_objects, else '_000[78]$')")
     p.add_argument("--max-pairs", type=count(1), default=96, help="score at most this many pairs, spread evenly (default 96)")
-    p.add_argument("--steps", type=count(1), default=50, help="DDIM steps (default 50)")
+    p.add_argument("--sampler-steps", type=count(1), default=50, metavar="S",
+                   help="denoising steps of the DDIM sampler (default 50)")
+    add_older_name(p, "--steps", "--sampler-steps")
     p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", action="store_true", help="print the scores as JSON")
@@ -65,11 +67,12 @@ def run(args) -> int:
             f"no {args.split} pairs under {' '.join(args.data)} (held out: {held_out!r}); build the pairs of "
             "every category with `cmt data build --profile transfer`"
         )
-    result = evaluate(model, data, indices, split=args.split, steps=args.steps, seed=args.seed, progress=not args.no_progress)
+    result = evaluate(model, data, indices, split=args.split, steps=args.sampler_steps, seed=args.seed, progress=not args.no_progress)
     if args.json:
-        print_json({"checkpoint": str(ck.path), "step": ck.step, "held_out": held_out, **result.to_dict()})
+        print_json({"checkpoint": str(ck.path), "step": ck.step, "held_out": held_out,
+                    "sampler_steps": args.sampler_steps, **result.to_dict()})
         return 0
-    print(f"{result.pairs} {args.split} pairs, checkpoint {ck.path} (step {ck.step}), DDIM-{args.steps}")
+    print(f"{result.pairs} {args.split} pairs, checkpoint {ck.path} (step {ck.step}), DDIM-{args.sampler_steps}")
     width = max(len(n) for n in result.rows) + 2
     print(" " * width + "".join(f"{c:>15}" for c in COLUMNS))
     for name, row in result.rows.items():

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import argparse
-
 from ..errors import CmtError
 from ._common import add_parser, declare_outputs, print_json, print_table
-from .checks import (MAX_NUM, MAX_NUM_WHY, MIN_POINTS, Checker, count, declare_checks, positive, stderr_note,
+from .checks import (MAX_NUM, MAX_NUM_WHY, MIN_POINTS, Checker, add_older_name, count, declare_checks, positive,
                      template_hint)
 
 #: the example of --help (tests run it as written, from the repository root)
@@ -88,20 +86,11 @@ def register(sub) -> None:
     declare_outputs(p, _outputs)
 
 
-class _OlderStepsFlag(argparse.Action):
-    """``--steps``, the older name of ``--recovery-steps``: still read, with a note."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        stderr_note(parser.prog.split()[-1], "--steps is the older name of --recovery-steps")
-        setattr(namespace, self.dest, values)
-
-
 def add_recovery_steps(p) -> None:
     """``--recovery-steps`` (and its older name ``--steps``, left out of --help)."""
     p.add_argument("--recovery-steps", type=count(1), default=200, metavar="S",
                    help="recovery optimisation steps (default 200)")
-    p.add_argument("--steps", type=count(1), dest="recovery_steps", action=_OlderStepsFlag, default=argparse.SUPPRESS,
-                   help=argparse.SUPPRESS)
+    add_older_name(p, "--steps", "--recovery-steps")
 
 
 def check(args) -> None:
