@@ -17,6 +17,7 @@ from cmt_core.data.categories import (
     get_category,
     load_labelled,
 )
+from cmt_core.data.categories.labelled import LABELLED_MESH_SUFFIXES
 from cmt_core.errors import MeshError
 
 SEEDS = (0, 1, 2)
@@ -218,7 +219,7 @@ def test_same_seed_same_mesh(name):
 # ----------------------------------------------------------------------------- files
 
 
-@pytest.mark.parametrize("suffix", [".ply", ".obj"])
+@pytest.mark.parametrize("suffix", LABELLED_MESH_SUFFIXES)
 def test_save_and_load_round_trip(tmp_path, suffix):
     lm = instances("teapot")[1]
     path = lm.save(tmp_path / f"teapot{suffix}")
@@ -247,5 +248,15 @@ def test_load_refuses_mismatched_or_missing_sidecar(tmp_path):
 
 
 def test_save_refuses_unknown_format(tmp_path):
-    with pytest.raises(MeshError, match=".ply"):
-        instances("mug")[0].save(tmp_path / "mug.stl")
+    """A labelled mesh is saved only as .ply or .obj (LABELLED_MESH_SUFFIXES), a subset of
+    the meshes cmt reads (file_kinds.MESH_SUFFIXES): every other one is refused, and nothing
+    is written."""
+    from cmt_core.data.categories import labelled
+    from cmt_core.file_kinds import MESH_SUFFIXES
+
+    assert set(LABELLED_MESH_SUFFIXES) == {".ply", ".obj"} and set(LABELLED_MESH_SUFFIXES) < set(MESH_SUFFIXES)
+    assert not hasattr(labelled, "MESH_SUFFIXES"), "one name, one meaning: MESH_SUFFIXES is file_kinds'"
+    for suffix in sorted(set(MESH_SUFFIXES) - set(LABELLED_MESH_SUFFIXES)) + [".npz"]:
+        with pytest.raises(MeshError, match=r"\.ply.*\.obj"):
+            instances("mug")[0].save(tmp_path / f"mug{suffix}")
+    assert not list(tmp_path.iterdir())

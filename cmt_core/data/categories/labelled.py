@@ -21,7 +21,9 @@ from ...errors import MeshError
 from ...io import atomic_write_bytes
 
 SIDECAR_FORMAT = "cmt-labelled-mesh/1"  #: ``format`` field of the sidecar JSON
-MESH_SUFFIXES = (".ply", ".obj")
+#: the mesh files a labelled mesh is saved as (its vertex and face order kept exactly); a subset
+#: of the meshes cmt reads, :data:`cmt_core.file_kinds.MESH_SUFFIXES`
+LABELLED_MESH_SUFFIXES = (".ply", ".obj")
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,8 +92,8 @@ class LabelledMesh:
         Returns the mesh path. Vertex and face order are kept exactly, so labels stay valid.
         """
         path = Path(path)
-        if path.suffix.lower() not in MESH_SUFFIXES:
-            raise MeshError(f"save a labelled mesh as one of {MESH_SUFFIXES}, not {path.suffix!r}")
+        if path.suffix.lower() not in LABELLED_MESH_SUFFIXES:
+            raise MeshError(f"save a labelled mesh as one of {LABELLED_MESH_SUFFIXES}, not {path.suffix!r}")
         path.parent.mkdir(parents=True, exist_ok=True)
         kind = path.suffix.lower()[1:]
         if kind == "obj":
