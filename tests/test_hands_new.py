@@ -526,9 +526,28 @@ def test_convex_collision_errors_name_the_file(tmp_path):
 
     (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
     for name, match in (("missing.obj", r"link 'palm': convex piece 'missing.obj' not found; put the mesh file"),
-                        ("flat.obj", r"link 'palm': convex piece 'flat.obj': .*not in one plane")):
+                        ("flat.obj", r"link 'palm': convex piece 'flat.obj' is flat or empty .*not in one plane")):
         urdf = tmp_path / "hand.urdf"
         urdf.write_text(f'<robot name="h"><link name="palm"><collision name="cmt_convex_0"><geometry>'
                         f'<mesh filename="{name}"/></geometry></collision></link></robot>')
         with pytest.raises(DescriptionError, match=match):
             parse_urdf(urdf)
+
+
+def test_convex_collision_origin_and_scale(tmp_path):
+    """A ``cmt_convex`` collision's mesh is scaled, then placed by its origin, as URDF readers
+    place any mesh: the piece's points in the link frame are ``R (s v) + t``."""
+    from cmt_core.hands.primitives import convex_piece, read_convex_vertices, write_convex_obj
+    from cmt_core.hands.urdf_tools import rpy_matrix
+
+    write_convex_obj(convex_piece("l", np.mgrid[0:2, 0:2, 0:2].reshape(3, -1).T.astype(float)), tmp_path / "cube.obj")
+    urdf = tmp_path / "hand.urdf"
+    urdf.write_text('<robot name="h"><link name="palm"><collision name="cmt_convex_0"><origin xyz="0.01 0 0.02" '
+                    'rpy="0 0 1.5707963"/><geometry><mesh filename="cube.obj" scale="0.02 0.01 0.03"/></geometry>'
+                    '</collision></link></robot>')
+    (piece,) = parse_urdf(urdf).primitives
+    o = piece.origin_matrix()
+    placed = np.asarray(piece.vertices) @ o[:3, :3].T + o[:3, 3]
+    expected = read_convex_vertices(tmp_path / "cube.obj", (0.02, 0.01, 0.03)) @ rpy_matrix((0, 0, 1.5707963)).T + (0.01, 0, 0.02)
+    assert piece.kind == "convex" and np.abs(np.sort(placed, 0) - np.sort(expected, 0)).max() < 1e-9
+    assert np.allclose(sorted(piece.dims), (0.01, 0.02, 0.03))

@@ -278,8 +278,10 @@ def _convex_collision(urdf: Path, link: str, filename: str, found: Path | None, 
                                "file where the URDF names it (relative to the URDF)")
     try:
         return convex_piece(link, read_convex_vertices(found, scale), origin)
-    except ValueError as exc:
-        raise DescriptionError(f"URDF {urdf}: link {link!r}: convex piece {filename!r}: {exc}") from None
+    except ValueError:
+        raise DescriptionError(f"URDF {urdf}: link {link!r}: convex piece {filename!r} is flat or empty (a convex "
+                               "piece needs at least 4 vertices not in one plane); write it as a closed convex mesh "
+                               "or drop the cmt_convex name to have cmt fit primitives to it") from None
 
 
 def parse_urdf(path: str | Path) -> UrdfFacts:
