@@ -12,6 +12,7 @@ from dataclasses import replace
 import argparse
 from pathlib import Path
 
+from cmt_core.cli.checks import add_older_name
 from cmt_core.transfer import TransferConfig, TransferPipeline
 from cmt_core.transfer import summary_row as transfer_summary_row
 from cmt_core.transfer.assets import template_grasp_file
@@ -34,7 +35,8 @@ def parser(doc: str, *, target: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: $CMT_CHECKPOINT or the shipped model)")
     p.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or auto (default cpu)")
     p.add_argument("--points", type=int, metavar="N", help="object points N (default: the model's)")
-    p.add_argument("--steps", type=int, default=200, help="grasp recovery steps (default 200)")
+    p.add_argument("--recovery-steps", type=int, default=200, metavar="S", help="grasp recovery steps (default 200)")
+    add_older_name(p, "--steps", "--recovery-steps")
     p.add_argument("--restarts", type=int, default=None,
                    help="grasp recovery restarts per map sample (default: the pipeline's, 3)")
     p.add_argument("--energy", choices=["physics", "paper"], default="physics",
@@ -60,7 +62,7 @@ def pipeline(args) -> TransferPipeline:
     """The transfer pipeline the options ask for (model loaded on first use)."""
     base = TransferConfig.paper() if args.energy == "paper" else TransferConfig()
     config = replace(base, num_points=args.points, seed=args.seed)
-    config = config.with_recovery(steps=args.steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
+    config = config.with_recovery(steps=args.recovery_steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
     return TransferPipeline(checkpoint=args.checkpoint, device=args.device, config=config)
 
 

@@ -72,7 +72,7 @@ def template_args(tmp_path_factory) -> list[str]:
 
 @pytest.fixture
 def reduced(checkpoint, template_args, tmp_path) -> list[str]:
-    return ["--out", str(tmp_path), "--checkpoint", str(checkpoint), "--points", str(N), "--steps", "20",
+    return ["--out", str(tmp_path), "--checkpoint", str(checkpoint), "--points", str(N), "--recovery-steps", "20",
             "--restarts", "1", *template_args]
 
 
@@ -196,3 +196,12 @@ def test_missing_template_says_how_to_make_one(tmp_path, monkeypatch):
     with pytest.raises(SystemExit) as exc:
         example("transfer_inspire").main(["--out", str(tmp_path), "--no-simulate"])
     assert "--template" in str(exc.value) and "cmt_core.transfer.assets" in str(exc.value)
+
+
+def test_older_steps_flag_still_reads(capsys):
+    """``--steps``, the examples' older name of ``--recovery-steps``, sets the same value and
+    says so in one line."""
+    p = example("_common").parser("doc")
+    assert p.parse_args(["--steps", "30"]).recovery_steps == 30
+    assert "--steps is the older name of --recovery-steps" in capsys.readouterr().err
+    assert p.parse_args([]).recovery_steps == 200 and "--steps" not in p.format_help()
