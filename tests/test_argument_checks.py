@@ -54,6 +54,8 @@ CASES = {
     "demo --simulator mujoco": (["demo", "--simulator", "mujoco"], 1, "unknown simulator 'mujoco'"),
     "demo --hand": (["demo", "--hand", "robotiq"], 1, "registered hands"),
     "demo --checkpoint": (["demo", "--checkpoint", "{d}/no_model"], 1, "no_model"),
+    "demo --selection sim --simulator": (["demo", "--no-simulate", "--selection", "sim", "--simulator", "mujoco"], 1,
+                                         "unknown simulator 'mujoco'"),
     "transfer --steps -1": (T + ["--steps", "-1"], 2, "--steps"),
     "transfer --restarts 0": (T + ["--restarts", "0"], 2, "--restarts"),
     "transfer --trials 0": (T + ["--simulate", "--trials", "0"], 2, "--trials"),

@@ -27,6 +27,9 @@ def register(sub) -> None:
     p.add_argument("--no-simulate", action="store_true", help="skip the simulation")
     p.add_argument("--simulator", metavar="NAME", help="simulator (default: best available)")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures")
+    p.add_argument("--selection", choices=["physics", "sim"], default="physics",
+                   help="how each grasp's candidates are chosen: 'physics' (the score; default) or 'sim' (then a "
+                        "short simulation of the best three, in --simulator; see `cmt transfer --help`)")
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: the shipped one)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=count(0), default=0)
@@ -40,7 +43,7 @@ def register(sub) -> None:
 def check(args) -> None:
     c = Checker(args)
     c.hand(args.hand)
-    if not args.no_simulate:
+    if not args.no_simulate or args.selection == "sim":
         c.simulator(args.simulator)
     c.checkpoint(args.checkpoint)
     c.device(args.device)
@@ -54,10 +57,15 @@ def run(args) -> int:
     from .transfer import print_summary
 
     t0 = time.perf_counter()
+    config = None
+    if args.selection == "sim":
+        from ..transfer.config import SimCheck, TransferConfig
+
+        config = TransferConfig(selection="sim", sim_check=SimCheck(simulator=args.simulator))
     demo = run_demo(
         args.hand, args.out, num=args.num, simulate=not args.no_simulate, simulator=args.simulator,
         pictures=not args.no_pictures, checkpoint=args.checkpoint, device=args.device, seed=args.seed,
-        progress=not args.no_progress,
+        progress=not args.no_progress, config=config,
     )
     summary = demo.result.summary()
     summary["files"] = demo.files
