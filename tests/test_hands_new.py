@@ -226,6 +226,13 @@ def test_fits_beyond_the_tolerance_are_flagged():
     palm, tip = _approximated_lines(info)
     assert f"worst deviation {aim + 3.8:.1f} mm, more than the {aim:.0f} mm aimed for" in palm
     assert "aimed for" not in tip
+    assert "10 primitives (10 capsules) fitted to" in palm and "the same primitives" in palm
+    # a link that keeps its mesh's convex pieces is named as such, not as primitives
+    convex = {"approximated": {"palm": {"kind": "+".join(["convex piece"] * 5), "worst_mm": 1.6, "where": "urdf"}},
+              "unmodelled_meshes": ()}
+    (line,) = _approximated_lines(convex)
+    assert line.startswith("palm: 5 convex pieces kept from its collision mesh, worst deviation 1.6 mm")
+    assert "the same convex pieces" in line and "primitives" not in line
 
 
 def test_generated_package_explains_its_fits(family_package):

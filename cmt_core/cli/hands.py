@@ -42,18 +42,23 @@ def _approximated_lines(info: dict) -> list[str]:
 
     lines = []
     for link, rec in info["approximated"].items():
-        where = ("written into the URDF: simulators collide with the same primitives" if rec.get("where") == "urdf"
-                 else "fitted as the hand loads: simulators still collide with the URDF's mesh")
         kinds = str(rec.get("kind", "primitive")).split("+")
+        same = "convex pieces" if set(kinds) == {"convex piece"} else "primitives"
+        where = (f"written into the URDF: simulators collide with the same {same}" if rec.get("where") == "urdf"
+                 else "fitted as the hand loads: simulators still collide with the URDF's mesh")
         if len(kinds) > 1:
             counts = {k: kinds.count(k) for k in dict.fromkeys(kinds)}
-            shape = f"{len(kinds)} primitives (" + ", ".join(f"{n} {k}{'es' if n > 1 and k == 'box' else 's' if n > 1 else ''}"
-                                                          for k, n in counts.items()) + ")"
+            if set(counts) == {"convex piece"}:
+                shape = f"{len(kinds)} convex pieces"
+            else:
+                shape = f"{len(kinds)} primitives (" + ", ".join(
+                    f"{n} {k}{'es' if n > 1 and k == 'box' else 's' if n > 1 else ''}" for k, n in counts.items()) + ")"
         else:
             shape = kinds[0]
         worst = float(rec["worst_mm"])
         over = f", more than the {FIT_TOLERANCE * 1000:.0f} mm aimed for" if round(worst, 1) > FIT_TOLERANCE * 1000 else ""
-        lines.append(f"{link}: {shape} fitted to its collision mesh, worst deviation {worst:.1f} mm{over} ({where})")
+        how = "kept from" if same == "convex pieces" else "fitted to"
+        lines.append(f"{link}: {shape} {how} its collision mesh, worst deviation {worst:.1f} mm{over} ({where})")
     for link in info["unmodelled_meshes"]:
         lines.append(f"{link}: collides by mesh in the URDF (simulators), absent from cmt's model (it carries no part)")
     return lines
