@@ -60,6 +60,7 @@ def test_maps_then_recover_with_another_hand(tmp_path, capsys):
     assert summary["contact_mass"] == pytest.approx(info["contact_mass_mean"], abs=1e-4)
     gs = load_grasp_file(out)
     assert gs.hand == "inspire" and len(gs.grasps) == 1
+    assert gs.extra["selection_rule"] == "learned"  # inspire ships a selection model
     assert gs.object_path().resolve() == (tmp_path / "can.obj").resolve()
     metrics = gs.grasps[0].metrics
     assert {"penetration_mm", "coverage", "contact_error", "energy", "contact_parts", "contact_mass", "ok"} <= set(metrics)
@@ -75,14 +76,17 @@ def test_shadowhand_mug_grasps_recovered_by_another_hand(tmp_path, target, energ
     """`cmt maps` on the shipped ShadowHand mug grasps, then `cmt recover --hand H`: the
     recovered grasps touch the mug where the maps say. The paper's energy follows the maps
     closely (contact error <= 0.1) but does not see the mug inside the hand; the physics
-    energy keeps both penetrations within 2 mm and closes three or more parts on the mug."""
+    energy (its restarts ranked by energy within the gate, ``--selection physics``) keeps both
+    penetrations within 2 mm and closes three or more parts on the mug."""
     templates = Path(__file__).resolve().parents[1] / "cmt_core" / "assets" / "templates"
     maps = tmp_path / "maps.npz"
     assert main(["maps", "--grasps", str(templates / "mug_hold_handle_shadowhand.json"), "--out", str(maps)]) == 0
     out = tmp_path / f"{target}.json"
     assert main(["recover", "--maps", str(maps), "--object", str(templates / "template_mug.ply"),
-                 "--hand", target, "--energy", energy, "--out", str(out)]) == 0
+                 "--hand", target, "--energy", energy, "--out", str(out)]
+                + (["--selection", "physics"] if energy == "physics" else [])) == 0
     gs = load_grasp_file(out)
+    assert gs.extra["selection_rule"] == energy.replace("paper", "energy")
     source = load_maps(maps)
     hand = load_registered_hand(target)
     poses = gs.poses(hand)

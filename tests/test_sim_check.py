@@ -100,7 +100,40 @@ def test_pipeline_sim_selection_records_its_check(tmp_path):
         assert check["simulator"] == "geometry" and check["checked"] == 2 and len(check["rates"]) == 2
         assert check["rate"] == max(check["rates"]) and 0 <= check["score_rank"] < 2
         assert row["candidates"] == 3
+    rates = result.ranking.checked_rates  # (G, K): the 2 best-scoring of 3 checked, the third not
+    assert rates.shape == (2, 3) and (~torch.isnan(rates)).sum(1).tolist() == [2, 2]
+    assert torch.isnan(rates.gather(1, result.ranking.scores.argmax(1, keepdim=True))).all()
     cloud = tmp_path / "cloud.npy"
     np.save(cloud, np.random.default_rng(0).normal(size=(512, 3)) * 0.04)
     with pytest.raises(TransferError, match="point cloud"):
         pipe.run(template_grasp_file("shadowhand"), cloud, DEMO_TASK, template_object=template_mesh, num=1)
+
+
+def test_label_candidates_simulates_every_candidate(tmp_path):
+    """The fitting data of a selection model: every one of the K candidates of each grasp
+    has a held share in [0, 1], its features, and the ``physics`` score, whose gate ranks
+    candidates beyond it last."""
+    import numpy as np
+
+    from cmt_core.diffusion import CascadedTransferModel, ModelConfig
+    from cmt_core.diffusion.checkpoint import save_checkpoint
+    from cmt_core.recovery.score import GATE_PENALTY, GATE_SPARE_MM
+    from cmt_core.recovery.selection_model import FEATURE_NAMES
+    from cmt_core.transfer import TransferConfig
+    from cmt_core.transfer.assets import template_grasp_file
+    from cmt_core.transfer.demo import DEMO_TASK, demo_objects
+    from cmt_core.transfer.candidate_labels import label_candidates
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "tiny", CascadedTransferModel(ModelConfig.tiny()), step=0)
+    template_mesh, target_mesh = demo_objects(tmp_path / "mugs")
+    config = TransferConfig(num_points=256, samples_per_grasp=1).with_recovery(steps=10, restarts=3)
+    out = label_candidates(template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, "shadowhand", num=2,
+                           trials=1, simulator="geometry", template_object=template_mesh, config=config,
+                           checkpoint=ckpt)
+    assert out["k"] == 3 and out["rates"].shape == (6,) and out["poses"].shape[0] == 6
+    assert np.isfinite(out["rates"]).all() and ((out["rates"] >= 0) & (out["rates"] <= 1)).all()
+    for name in FEATURE_NAMES:
+        assert out[name].shape == (6,) and np.isfinite(out[name]).all(), name
+    over = out["penetration_mm"] > config.max_penetration_mm - GATE_SPARE_MM
+    assert np.allclose(out["physics"], out["energy"] + GATE_PENALTY * over)

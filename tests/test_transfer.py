@@ -355,7 +355,8 @@ def test_each_grasp_is_the_best_of_its_candidates(tiny_checkpoint, mugs):
     result = pipe.run(template_grasp_file("shadowhand"), target_mesh, DEMO_TASK, template_object=template_mesh, num=3,
                       align="none")
     assert result.poses.shape[0] == 3
-    assert result.settings["candidates_per_grasp"] == 4 and result.settings["selection"] == "physics"
+    assert result.settings["candidates_per_grasp"] == 4
+    assert result.settings["selection"] == "learned" and result.settings["selection_rule"] == "learned"
     for row in result.metrics:
         assert row["candidates"] == 4 and row["init"] in ("part_centres", "contact", "given")
         assert isinstance(row["contact_only"], bool) and np.isfinite(row["selection_score"])
@@ -365,8 +366,13 @@ def test_each_grasp_is_the_best_of_its_candidates(tiny_checkpoint, mugs):
     sdf = target.sdf("grid", resolution=cfg.sdf_resolution)
     feats = candidate_features(result.hand, result.poses, target.points, target.normals, sdf)
     energy = torch.tensor([row["energy"] for row in result.metrics])
-    assert torch.allclose(selection_score(feats, energy), torch.tensor([r["selection_score"] for r in result.metrics]),
-                          rtol=1e-4, atol=1e-4)
+    assert torch.allclose(selection_score(feats, energy, rule="learned", hand="shadowhand"),
+                          torch.tensor([r["selection_score"] for r in result.metrics]), rtol=1e-4, atol=1e-4)
+    # the chosen candidate is the best of its grasp's K by that score
+    ranked = result.ranking
+    assert ranked.rule == "learned" and ranked.scores.shape == (3, 4)
+    assert torch.allclose(ranked.scores.min(1).values.double(),
+                          torch.tensor([r["selection_score"] for r in result.metrics]).double(), rtol=1e-4, atol=1e-4)
     paper = TransferConfig.paper(num_points=N)
     assert paper.candidates_per_grasp == 2 and paper.selection == "energy" and paper.recovery.energy == "paper"
     with pytest.raises(ValueError, match="samples_per_grasp"):

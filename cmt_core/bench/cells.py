@@ -79,7 +79,7 @@ class BenchContext:
         if key not in self._pipes:
             t = self.profile.transfer
             cfg = TransferConfig(num_points=t.num_points, sampler_steps=t.sampler_steps, recovery=self.recovery_config,
-                                 samples_per_grasp=t.samples_per_grasp,
+                                 samples_per_grasp=t.samples_per_grasp, selection="physics",
                                  use_filter=True if ablation is None else ablation.use_filter)
             if ablation is not None and ablation.recovery == "paper":
                 cfg = TransferConfig.paper(num_points=t.num_points, sampler_steps=t.sampler_steps)

@@ -27,9 +27,10 @@ def register(sub) -> None:
     p.add_argument("--no-simulate", action="store_true", help="skip the simulation")
     p.add_argument("--simulator", metavar="NAME", help="simulator (default: best available)")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures")
-    p.add_argument("--selection", choices=["physics", "sim"], default="physics",
-                   help="how each grasp's candidates are chosen: 'physics' (the score; default) or 'sim' (then a "
-                        "short simulation of the best three, in --simulator; see `cmt transfer --help`)")
+    p.add_argument("--selection", choices=["physics", "learned", "sim"], default=None,
+                   help="how each grasp's candidates are chosen: 'learned' (the hand's fitted selection model; "
+                        "default), 'physics' (the penetration gate, then energy) or 'sim' (then a short simulation "
+                        "of the best three, in --simulator; see `cmt transfer --help`)")
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: the shipped one)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=count(0), default=0)
@@ -58,10 +59,10 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     config = None
-    if args.selection == "sim":
+    if args.selection is not None:
         from ..transfer.config import SimCheck, TransferConfig
 
-        config = TransferConfig(selection="sim", sim_check=SimCheck(simulator=args.simulator))
+        config = TransferConfig(selection=args.selection, sim_check=SimCheck(simulator=args.simulator))
     demo = run_demo(
         args.hand, args.out, num=args.num, simulate=not args.no_simulate, simulator=args.simulator,
         pictures=not args.no_pictures, checkpoint=args.checkpoint, device=args.device, seed=args.seed,

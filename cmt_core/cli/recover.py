@@ -31,6 +31,10 @@ def register(sub) -> None:
     p.add_argument("--restarts", type=count(1), default=8, help="restarts per grasp (default 8)")
     p.add_argument("--energy", choices=["physics", "paper"], default="physics",
                    help="recovery energy: 'physics' (default) or 'paper' (the paper's energy, restarts chosen by energy)")
+    p.add_argument("--selection", choices=["learned", "physics", "energy"], default=None,
+                   help="how restarts are ranked: 'learned' (penetration gate, then the hand's fitted selection "
+                        "model; default, 'physics' for a hand without one), 'physics' (the gate, then energy) or "
+                        "'energy' (default with --energy paper)")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu")
@@ -85,13 +89,14 @@ def run(args) -> int:
                                    progress=not args.no_progress)
     sdf = cloud.sdf("grid")
     targets, _ = build_targets(hand, pts, nrm, given, use_filter=not args.no_filter)
-    chosen = recover_grasps(hand, targets, pts, nrm, sdf, config, num, 1,
-                            rule="physics" if args.energy == "physics" else "energy")
+    rule = args.selection or ("learned" if args.energy == "physics" else "energy")
+    chosen = recover_grasps(hand, targets, pts, nrm, sdf, config, num, 1, rule=rule)
     rows_metrics = score_grasps(hand, chosen.poses, pts, nrm, sdf, given.contact, info=chosen.info)
     out = Path(args.out)
     gs = GraspSet.from_poses(hand, chosen.poses, object_scale=args.scale, metrics=rows_metrics)
     gs.set_object(args.object, out)
     gs.extra["source_maps"] = str(args.maps)
+    gs.extra["selection_rule"] = chosen.ranking.rule
     save_grasp_file(gs, out)
     ok = sum(bool(m["ok"]) for m in rows_metrics)
     err = torch.tensor([m["contact_error"] for m in rows_metrics], dtype=torch.float32).mean()

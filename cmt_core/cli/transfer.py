@@ -59,10 +59,11 @@ def register(sub) -> None:
     p.add_argument("--energy", choices=["physics", "paper"], default="physics",
                    help="recovery energy: 'physics' (default: adds object-in-hand penetration, self-penetration and "
                         "closure) or 'paper' (the paper's energy, one sample, restarts chosen by energy)")
-    p.add_argument("--selection", choices=["physics", "energy", "sim"], default=None,
-                   help="how candidates are ranked: 'physics' (penetration gate, then energy; default), 'energy', "
-                        "or 'sim' ('physics', then a short simulation of each grasp's best candidates keeps the "
-                        "one held most; costs simulation time)")
+    p.add_argument("--selection", choices=["physics", "learned", "energy", "sim"], default=None,
+                   help="how candidates are ranked: 'learned' (penetration gate, then the hand's fitted selection "
+                        "model; default, 'physics' for a hand without one; 'energy' with --energy paper), 'physics' "
+                        "(the gate, then energy), 'energy', or 'sim' ('physics', then a short simulation of each "
+                        "grasp's best candidates keeps the one held most; costs simulation time)")
     p.add_argument("--check-candidates", type=count(1), default=None, metavar="N",
                    help="with --selection sim: best-scoring candidates simulated per grasp (default 3)")
     p.add_argument("--check-trials", type=count(1), default=None, metavar="N",

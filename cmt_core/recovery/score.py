@@ -35,7 +35,7 @@ FRICTION = 0.6  #: friction coefficient of the cone edges (the default physics' 
 CONE_EDGES = 4  #: edges per friction cone
 HULL_ITERATIONS = 64  #: Frank-Wolfe iterations of the hull distance
 
-SCORE_RULES = ("physics", "energy")
+SCORE_RULES = ("physics", "learned", "energy")
 GATE_SPARE_MM = 1.0  #: mm below the penetration gate a candidate must stay to rank first
 GATE_PENALTY = 1e6  #: added to the score of a candidate beyond it
 
@@ -133,23 +133,39 @@ def candidate_features(hand, poses: Tensor, points: Tensor, normals: Tensor, obj
                                ("penetration_mm", "contact_parts", "near_parts", "closure")))
 
 
+def resolved_rule(rule: str, hand: str | None) -> str:
+    """The rule :func:`selection_score` applies: ``"learned"`` falls back to ``"physics"``
+    for a hand without a selection model (:mod:`cmt_core.recovery.selection_model`)."""
+    if rule == "learned":
+        from .selection_model import shipped_selection_model
+
+        return "learned" if hand is not None and shipped_selection_model(hand) is not None else "physics"
+    return rule
+
+
 def selection_score(features: CandidateFeatures, energy: Tensor | None = None, rule: str = "physics",
-                    max_penetration_mm: float = MAX_PENETRATION_MM) -> Tensor:
+                    max_penetration_mm: float = MAX_PENETRATION_MM, hand: str | None = None) -> Tensor:
     """(B,) score of each candidate, lower is better.
 
     ``"physics"``: candidates that pass the simulator's penetration gate (with a millimetre
-    to spare) first, then by the recovery energy; ``"energy"``: the energy alone."""
-    if rule == "energy":
-        if energy is None:
-            raise ValueError("the 'energy' selection rule needs the candidates' energies")
-        return energy.to(features.closure)
-    if rule != "physics":
+    to spare) first, then by the recovery energy; ``"learned"``: the gate first, then by the
+    log-odds of holding of ``hand``'s selection model (the ``physics`` rule for a hand
+    without one, see :func:`resolved_rule`); ``"energy"``: the energy alone."""
+    if rule not in SCORE_RULES:
         raise ValueError(f"unknown selection rule {rule!r}; choose one of {', '.join(SCORE_RULES)}")
     if energy is None:
-        raise ValueError("the 'physics' selection rule needs the candidates' energies")
+        raise ValueError(f"the {rule!r} selection rule needs the candidates' energies")
+    if rule == "energy":
+        return energy.to(features.closure)
     pen = features.penetration_mm.to(energy.dtype)
     over = (pen > max_penetration_mm - GATE_SPARE_MM).to(energy.dtype)
+    if resolved_rule(rule, hand) == "learned":
+        from .selection_model import shipped_selection_model
+
+        logit = shipped_selection_model(hand).logit(features, energy).to(energy.device, energy.dtype)
+        return GATE_PENALTY * over - logit
     return GATE_PENALTY * over + energy
 
 
-__all__ = ["CandidateFeatures", "candidate_features", "selection_score", "wrench_hull_distance", "SCORE_RULES"]
+__all__ = ["CandidateFeatures", "candidate_features", "resolved_rule", "selection_score", "wrench_hull_distance",
+           "SCORE_RULES"]

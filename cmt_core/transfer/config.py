@@ -21,7 +21,7 @@ PIPELINE_RECOVERY = RecoveryConfig.preset("physics", steps=200, restarts=3)
 #: the paper's recovery: its energy, two restarts of one map sample chosen by energy
 PAPER_RECOVERY = RecoveryConfig.preset("paper", steps=200, restarts=2)
 #: "sim" ranks as "physics" does, then simulates the best candidates (:mod:`.sim_check`)
-SELECTION_RULES = ("physics", "energy", "sim")
+SELECTION_RULES = ("learned", "physics", "energy", "sim")
 
 
 @dataclass(frozen=True)
@@ -66,10 +66,12 @@ class TransferConfig:
     #: returned grasp is the best of samples × restarts candidates by ``selection``
     samples_per_grasp: int = 2
     #: how candidates are ranked (:func:`cmt_core.recovery.score.selection_score`):
-    #: "physics" (penetration gate, then the recovery energy), "energy" (the energy alone),
-    #: or "sim": "physics", then a short simulation of each grasp's best candidates picks the
-    #: one held most (``sim_check``; a user option that spends simulation time)
-    selection: Literal["physics", "energy", "sim"] = "physics"
+    #: "learned" (the penetration gate, then the hand's fitted selection model,
+    #: :mod:`cmt_core.recovery.selection_model`; "physics" for a hand without one),
+    #: "physics" (the gate, then the recovery energy), "energy" (the energy alone), or "sim":
+    #: "physics", then a short simulation of each grasp's best candidates picks the one held
+    #: most (``sim_check``; a user option that spends simulation time)
+    selection: Literal["physics", "learned", "energy", "sim"] = "learned"
     #: how the "sim" selection checks candidates
     sim_check: SimCheck = field(default_factory=SimCheck)
     sampler: Literal["ddim", "ddpm"] = "ddim"

@@ -39,6 +39,9 @@ class TransferResult:
     settings: dict = field(default_factory=dict)
     #: the target's alignment to the template frame (:meth:`Alignment.to_dict`), or None
     alignment: dict | None = None
+    #: every recovered candidate, scored (:class:`~cmt_core.transfer.selection.Ranking`;
+    #: template frame), with the simulation check's held shares when one ran
+    ranking: Any = None
 
     @property
     def num(self) -> int:

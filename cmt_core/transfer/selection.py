@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 
 from ..recovery.recover import INIT_KINDS, RecoveryResult
-from ..recovery.score import CandidateFeatures, candidate_features, selection_score
+from ..recovery.score import CandidateFeatures, candidate_features, resolved_rule, selection_score
 
 
 @dataclass
@@ -28,9 +28,11 @@ class Ranking:
     energy: Tensor  #: (G, K) recovery energy
     features: CandidateFeatures  #: each (G·K,), candidate-major within a grasp
     restarts: int  #: restarts per map sample (candidate k of a grasp is sample k // restarts)
-    rule: str  #: the score's rule
+    rule: str  #: the score's rule, as applied (``learned`` reads ``physics`` for a hand without a model)
     init_kinds: Tensor | None = None  #: (G·K,) index into INIT_KINDS of each candidate's start
     contact_only: Tensor | None = None  #: (G·samples,) bool, per map sample
+    #: (G, K) held share of each candidate in a simulation check, NaN where unchecked
+    checked_rates: Tensor | None = None
 
     @property
     def grasps(self) -> int:
@@ -67,11 +69,12 @@ def rank_candidates(hand, rec: RecoveryResult, points: Tensor, normals: Tensor, 
     flat = rec.candidates.reshape(rows * restarts, width)
     feats = candidate_features(hand, flat, points, normals, object_sdf)
     energy = rec.all_energy.reshape(-1)
-    score = selection_score(feats, energy, rule=rule, max_penetration_mm=max_penetration_mm)
+    score = selection_score(feats, energy, rule=rule, max_penetration_mm=max_penetration_mm, hand=hand.name)
+    rule = resolved_rule(rule, hand.name)
     k = samples * restarts
     kinds = rec.candidate_init.reshape(-1) if rec.candidate_init is not None else None
     return Ranking(flat.reshape(grasps, k, width), score.reshape(grasps, k), energy.reshape(grasps, k), feats,
-                   restarts, rule, kinds, rec.contact_only)
+                   restarts, rule, init_kinds=kinds, contact_only=rec.contact_only)
 
 
 def choose(ranking: Ranking, best: Tensor) -> Selection:

@@ -15,6 +15,8 @@ is reported apart from success of the score alone.
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from .config import SimCheck
@@ -42,6 +44,9 @@ def check_by_simulation(registry, hand, selection: Selection, mesh, check: SimCh
     rate = torch.tensor([float(r.success_rate) for r in results], dtype=torch.float64).reshape(g_count, m)
     # argmax returns the first maximum: the best-scoring of the candidates held most often
     pick = rate.argmax(-1)
+    checked = torch.full((g_count, k), math.nan, dtype=torch.float64)
+    checked[rows, order] = rate
+    ranking.checked_rates = checked
     out = choose(ranking, order[torch.arange(g_count), pick])
     for g, info in enumerate(out.info):
         info["sim_check"] = {

@@ -1,0 +1,179 @@
+"""A learned selection score: how likely a recovered candidate is to hold, per hand.
+
+The ``physics`` rule ranks a grasp's candidates by the recovery energy once they pass the
+penetration gate; for some hands the energy barely tells held from dropped candidates. The
+``learned`` rule ranks them by a logistic model of the candidate's features
+(:class:`~cmt_core.recovery.score.CandidateFeatures` and the energy) fitted, per hand, to
+lift-test outcomes of candidates recovered on generated training objects (never the objects
+it is measured on). The gate still comes first.
+
+A model file (JSON, one per hand, ``cmt_core/assets/selection/<hand>.json``)::
+
+    {"format": "cmt-selection-model", "version": 1, "hand": "inspire",
+     "features": ["closure", "energy", ...],      # names read by :func:`feature_matrix`
+     "mean": [...], "std": [...],                  # standardisation of each feature
+     "weights": [...], "bias": b,                  # logit = w · (x − mean) / std + b
+     "trained_on": {...}}                          # provenance: objects, trials, counts, AUC
+
+``python scripts/fit_selection_model.py`` regenerates the shipped files. A hand without a
+file (a newly added one) is ranked by the ``physics`` rule.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+FORMAT = "cmt-selection-model"
+#: where the shipped per-hand models live
+MODELS_DIR = Path(__file__).resolve().parents[1] / "assets" / "selection"
+#: the candidate features a model may read
+FEATURE_NAMES = ("closure", "energy", "penetration_mm", "contact_parts", "near_parts")
+
+
+class SelectionModelError(ValueError):
+    """A selection model file that cannot be used."""
+
+
+def feature_matrix(features, energy: Tensor, names) -> Tensor:
+    """(B, F) float64 matrix of the named features of B candidates
+    (:class:`~cmt_core.recovery.score.CandidateFeatures` and (B,) energies)."""
+    cols = []
+    for name in names:
+        if name == "energy":
+            cols.append(energy)
+        elif name in FEATURE_NAMES:
+            cols.append(getattr(features, name))
+        else:
+            raise SelectionModelError(f"unknown selection feature {name!r}; known: {', '.join(FEATURE_NAMES)}")
+    return torch.stack([c.detach().to(torch.float64).reshape(-1).cpu() for c in cols], dim=-1)
+
+
+@dataclass(frozen=True)
+class SelectionModel:
+    """A fitted logistic model of P(held | features) for one hand."""
+
+    hand: str
+    features: tuple[str, ...]
+    mean: tuple[float, ...]
+    std: tuple[float, ...]
+    weights: tuple[float, ...]
+    bias: float
+    trained_on: dict
+
+    def __post_init__(self) -> None:
+        n = len(self.features)
+        if not n or any(len(v) != n for v in (self.mean, self.std, self.weights)):
+            raise SelectionModelError(f"selection model for {self.hand!r}: features, mean, std and weights must "
+                                      "have one entry per feature")
+        values = (*self.mean, *self.std, *self.weights, self.bias)
+        if not all(math.isfinite(v) for v in values) or any(s <= 0 for s in self.std):
+            raise SelectionModelError(f"selection model for {self.hand!r}: values must be finite, std above 0")
+        for name in self.features:
+            if name not in FEATURE_NAMES:
+                raise SelectionModelError(f"selection model for {self.hand!r}: unknown feature {name!r}")
+
+    def logit(self, features, energy: Tensor) -> Tensor:
+        """(B,) log-odds that each candidate holds; higher is better."""
+        x = feature_matrix(features, energy, self.features)
+        z = (x - torch.tensor(self.mean, dtype=torch.float64)) / torch.tensor(self.std, dtype=torch.float64)
+        return z @ torch.tensor(self.weights, dtype=torch.float64) + self.bias
+
+    def to_dict(self) -> dict:
+        return {"format": FORMAT, "version": 1, "hand": self.hand, "features": list(self.features),
+                "mean": list(self.mean), "std": list(self.std), "weights": list(self.weights), "bias": self.bias,
+                "trained_on": self.trained_on}
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "selection model") -> "SelectionModel":
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise SelectionModelError(f"{where}: not a cmt selection model (no format {FORMAT!r})")
+        try:
+            return cls(str(data["hand"]), tuple(data["features"]), tuple(float(v) for v in data["mean"]),
+                       tuple(float(v) for v in data["std"]), tuple(float(v) for v in data["weights"]),
+                       float(data["bias"]), dict(data.get("trained_on", {})))
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, SelectionModelError):
+                raise
+            raise SelectionModelError(f"{where}: {exc}") from None
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model as JSON, atomically."""
+        from ..io import atomic_write_text
+
+        path = Path(path)
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+        return path
+
+
+def load_selection_model(path: str | Path) -> SelectionModel:
+    """The model in a JSON file; :class:`SelectionModelError` names the file on any problem."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SelectionModelError(f"{path}: cannot read the selection model ({exc})") from None
+    return SelectionModel.from_dict(data, str(path))
+
+
+@lru_cache(maxsize=64)
+def shipped_selection_model(hand: str) -> SelectionModel | None:
+    """The shipped model of ``hand``, or None when it has none."""
+    path = MODELS_DIR / f"{hand}.json"
+    return load_selection_model(path) if path.is_file() else None
+
+
+def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1.0, iterations: int = 100) -> tuple[np.ndarray, float]:
+    """Weights (F,) and bias of an L2-regularised logistic regression of (N,) 0/1 labels on
+    (N, F) standardised features, by Newton's method."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    n, f = x.shape
+    a = np.concatenate([x, np.ones((n, 1))], axis=1)
+    reg = l2 * np.eye(f + 1)
+    reg[-1, -1] = 0.0  # the bias is not shrunk
+    theta = np.zeros(f + 1)
+    for _ in range(iterations):
+        p = 1.0 / (1.0 + np.exp(-(a @ theta)))
+        grad = a.T @ (p - y) + reg @ theta
+        hess = (a * (p * (1 - p))[:, None]).T @ a + reg + 1e-9 * np.eye(f + 1)
+        step = np.linalg.solve(hess, grad)
+        theta -= step
+        if np.abs(step).max() < 1e-10:
+            break
+    return theta[:-1], float(theta[-1])
+
+
+def fit_selection_model(hand: str, x: np.ndarray, held: np.ndarray, names, *, l2: float = 1.0,
+                        trained_on: dict | None = None) -> SelectionModel:
+    """A :class:`SelectionModel` of ``hand`` fitted to (N, F) raw features ``x`` (columns
+    ``names``) and (N,) held labels."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 2 or x.shape[0] != len(held) or x.shape[1] != len(names):
+        raise SelectionModelError(f"features {x.shape} do not match {len(held)} labels and {len(names)} names")
+    mean, std = x.mean(0), x.std(0)
+    std = np.where(std > 1e-9, std, 1.0)
+    w, b = fit_logistic((x - mean) / std, np.asarray(held, dtype=bool), l2=l2)
+    return SelectionModel(hand, tuple(names), tuple(mean.tolist()), tuple(std.tolist()), tuple(w.tolist()), b,
+                          dict(trained_on or {}))
+
+
+def auc(score: np.ndarray, held: np.ndarray) -> float:
+    """Area under the ROC curve of ``score`` (higher: predicted held) against 0/1 ``held``;
+    NaN without both classes."""
+    score, held = np.asarray(score, dtype=np.float64), np.asarray(held, dtype=bool)
+    pos, neg = score[held], score[~held]
+    if not len(pos) or not len(neg):
+        return float("nan")
+    return float((pos[:, None] > neg[None]).mean() + 0.5 * (pos[:, None] == neg[None]).mean())
+
+
+__all__ = ["FEATURE_NAMES", "MODELS_DIR", "SelectionModel", "SelectionModelError", "auc", "feature_matrix",
+           "fit_logistic", "fit_selection_model", "load_selection_model", "shipped_selection_model"]

@@ -1,0 +1,119 @@
+"""Fit the per-hand selection models of the ``learned`` selection rule.
+
+    OMP_NUM_THREADS=1 python scripts/fit_selection_model.py [--hands shadowhand inspire mano]
+        [--seeds 101 102 103 104] [--trials 3] [--work selection_work] [--out cmt_core/assets/selection]
+
+For each hand and each generated training mug (``--seeds``: seeds of the mug category, none
+of them the demo's template or novel mug), the hand's shipped handle template is transferred
+onto the mug (16 grasps, the pipeline's K candidates each), and *every* candidate is lifted
+in SAPIEN for ``--trials`` trials (the ``sim`` selection's check on all K). A candidate is
+labelled held when it holds in most trials. Each (hand, mug) is written to ``--work`` as it
+finishes, so an interrupted run resumes. A logistic model of held on the candidate's
+features (:data:`cmt_core.recovery.selection_model.FEATURE_NAMES`) is then fitted per hand and
+written to ``--out/<hand>.json`` with its provenance and its leave-one-mug-out figures: AUC,
+and the held share of the candidate it would pick per grasp against the ``physics`` rule's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cmt_core.recovery.selection_model import FEATURE_NAMES, MODELS_DIR, auc, fit_selection_model  # noqa: E402
+
+DEFAULT_SEEDS = (101, 102, 103, 104)
+
+
+def collect(hand: str, seed: int, work: Path, *, num: int, trials: int, simulator: str) -> Path:
+    """Candidates of ``hand`` on generated mug ``seed`` with their features and held shares."""
+    from cmt_core.data.categories import generate
+    from cmt_core.io import atomic_write
+    from cmt_core.transfer.assets import template_grasp_file
+    from cmt_core.transfer.demo import DEMO_CATEGORY, DEMO_TASK, TARGET_SEED, TEMPLATE_SEED, demo_objects
+    from cmt_core.transfer.candidate_labels import label_candidates
+
+    if seed in (TEMPLATE_SEED, TARGET_SEED):
+        raise SystemExit(f"seed {seed} is the demo's own mug; train on other mugs")
+    dst = work / f"{hand}_{seed}.npz"
+    if dst.is_file():
+        return dst
+    template_mesh, _ = demo_objects(work / "objects")
+    mesh = work / "objects" / f"{DEMO_CATEGORY}_{seed}.ply"
+    if not mesh.is_file():
+        generate(DEMO_CATEGORY, seed=seed).save(mesh)
+    arrays = label_candidates(template_grasp_file(hand), mesh, DEMO_TASK, hand, num=num, trials=trials,
+                              simulator=simulator, template_object=template_mesh)
+    atomic_write(dst, lambda fh: np.savez(fh, **arrays))
+    print(f"{hand} mug {seed}: {len(arrays['rates'])} candidates, held share {np.mean(arrays['rates'] > 0.5):.2f}",
+          flush=True)
+    return dst
+
+
+def load(files: list[Path]):
+    """(X (N, F), held (N,), object index (N,), physics score (N,), K)."""
+    xs, ys, objs, phys = [], [], [], []
+    for i, path in enumerate(files):
+        d = np.load(path)
+        xs.append(np.stack([d[name] for name in FEATURE_NAMES], axis=1))
+        ys.append(d["rates"] > 0.5)
+        objs.append(np.full(len(d["rates"]), i))
+        phys.append(d["physics"])
+        k = int(d["k"])
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(objs), np.concatenate(phys), k
+
+
+def leave_one_out(x, held, obj, physics, k, l2):
+    """Leave-one-mug-out: (AUC of the model, AUC of the physics rule, held share of the pick
+    by the model, by the physics rule, at random, and of grasps with any held candidate)."""
+    logits = np.zeros(len(held))
+    for o in np.unique(obj):
+        m = fit_selection_model("loo", x[obj != o], held[obj != o], FEATURE_NAMES, l2=l2)
+        z = (x[obj == o] - np.array(m.mean)) / np.array(m.std)
+        logits[obj == o] = z @ np.array(m.weights) + m.bias
+    h, lg, ph = held.reshape(-1, k), logits.reshape(-1, k), physics.reshape(-1, k)
+    rows = np.arange(len(h))
+    return dict(auc_model=auc(logits, held), auc_physics=auc(-physics, held),
+                pick_model=float(h[rows, lg.argmax(1)].mean()), pick_physics=float(h[rows, ph.argmin(1)].mean()),
+                pick_random=float(h.mean()), any_held=float(h.any(1).mean()))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--hands", nargs="+", default=["shadowhand", "inspire", "mano"])
+    p.add_argument("--seeds", nargs="+", type=int, default=list(DEFAULT_SEEDS), help="generated training mugs")
+    p.add_argument("--num", type=int, default=16, help="grasps per mug (default 16)")
+    p.add_argument("--trials", type=int, default=3, help="lift trials per candidate (default 3)")
+    p.add_argument("--simulator", default="sapien")
+    p.add_argument("--l2", type=float, default=1.0, help="L2 penalty of the logistic fit (default 1)")
+    p.add_argument("--work", type=Path, default=Path("selection_work"), help="collected candidates (resumable)")
+    p.add_argument("--out", type=Path, default=MODELS_DIR)
+    args = p.parse_args(argv)
+    if len(args.seeds) < 2:
+        p.error("--seeds needs at least two mugs (the figures leave one out)")
+    args.work.mkdir(parents=True, exist_ok=True)
+    for hand in args.hands:
+        files = [collect(hand, s, args.work, num=args.num, trials=args.trials, simulator=args.simulator)
+                 for s in args.seeds]
+        x, held, obj, physics, k = load(files)
+        loo = leave_one_out(x, held, obj, physics, k, args.l2)
+        trained_on = {"objects": f"generated mugs, seeds {', '.join(map(str, args.seeds))}",
+                      "template": f"the shipped handle template of {hand}", "grasps_per_object": args.num,
+                      "candidates_per_grasp": k, "candidates": int(len(held)), "held": int(held.sum()),
+                      "trials": args.trials, "simulator": args.simulator, "l2": args.l2,
+                      "leave_one_object_out": {key: round(v, 4) for key, v in loo.items()}}
+        model = fit_selection_model(hand, x, held, FEATURE_NAMES, l2=args.l2, trained_on=trained_on)
+        path = model.save(args.out / f"{hand}.json")
+        print(f"{hand}: {len(held)} candidates, held {held.mean():.2f}; leave one mug out: AUC {loo['auc_model']:.2f} "
+              f"(physics rule {loo['auc_physics']:.2f}); pick held {loo['pick_model']:.2f} (physics "
+              f"{loo['pick_physics']:.2f}, random {loo['pick_random']:.2f}, any {loo['any_held']:.2f}) -> {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,100 @@
+"""The learned selection rule: the logistic fit, model files, and how the rule ranks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cmt_core.plugins import build_registry
+from cmt_core.recovery.score import GATE_SPARE_MM, CandidateFeatures, resolved_rule, selection_score
+from cmt_core.recovery.selection_model import (
+    FEATURE_NAMES,
+    MODELS_DIR,
+    SelectionModel,
+    SelectionModelError,
+    auc,
+    fit_selection_model,
+    load_selection_model,
+    shipped_selection_model,
+)
+
+
+def _features(n: int, rng) -> CandidateFeatures:
+    return CandidateFeatures(torch.as_tensor(rng.uniform(0, 3, n)), torch.as_tensor(rng.integers(0, 10, n)),
+                             torch.as_tensor(rng.integers(0, 16, n)), torch.as_tensor(rng.uniform(0, 0.2, n)))
+
+
+def test_fit_recovers_which_way_a_feature_points():
+    """Labels that depend on closure (low: held) and energy (low: held) give negative
+    weights to both, and the fit separates held from dropped well."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(600, len(FEATURE_NAMES)))
+    names = list(FEATURE_NAMES)
+    logit = -2.0 * x[:, names.index("closure")] - 1.0 * x[:, names.index("energy")]
+    held = rng.uniform(size=600) < 1 / (1 + np.exp(-logit))
+    model = fit_selection_model("toy", x * 3 + 1, held, names)
+    w = dict(zip(names, model.weights))
+    assert w["closure"] < -1.0 and w["energy"] < -0.4
+    assert abs(w["contact_parts"]) < 0.4
+    z = ((x * 3 + 1) - np.array(model.mean)) / np.array(model.std) @ np.array(model.weights) + model.bias
+    assert auc(z, held) > 0.8
+    assert auc(-z, held) < 0.2 and np.isnan(auc(z, np.ones(600, dtype=bool)))
+
+
+def test_model_file_round_trip_and_refusals(tmp_path):
+    rng = np.random.default_rng(1)
+    model = fit_selection_model("toy", rng.normal(size=(50, 2)), rng.uniform(size=50) < 0.5, ["closure", "energy"],
+                                trained_on={"objects": "test"})
+    back = load_selection_model(model.save(tmp_path / "toy.json"))
+    assert back == model
+    data = model.to_dict()
+    for change, words in ((dict(format="other"), "not a cmt selection model"),
+                          (dict(features=["closure", "wrist_angle"]), "unknown feature 'wrist_angle'"),
+                          (dict(weights=[1.0]), "one entry per feature"),
+                          (dict(std=[0.0, 1.0]), "std above 0")):
+        bad = tmp_path / "bad.json"
+        bad.write_text(json.dumps({**data, **change}))
+        with pytest.raises(SelectionModelError, match=words):
+            load_selection_model(bad)
+    (tmp_path / "broken.json").write_text("{not json")
+    with pytest.raises(SelectionModelError, match="broken.json: cannot read"):
+        load_selection_model(tmp_path / "broken.json")
+
+
+def test_learned_rule_ranks_by_the_model_within_the_gate(monkeypatch):
+    """Within the gate a candidate with lower closure (the toy model's held direction) ranks
+    first whatever its energy; beyond the gate it ranks last; a hand without a model is
+    ranked by the physics rule."""
+    import cmt_core.recovery.selection_model as sm
+
+    toy = SelectionModel("toy", ("closure",), (0.0,), (1.0,), (-5.0,), 0.0, {})
+    monkeypatch.setattr(sm, "shipped_selection_model", lambda hand: toy if hand == "toy" else None)
+    feats = CandidateFeatures(torch.tensor([0.0, 0.0, 5.0 - GATE_SPARE_MM + 0.5]), torch.tensor([3, 3, 3]),
+                              torch.tensor([5, 5, 5]), torch.tensor([0.10, 0.01, 0.0]))
+    energy = torch.tensor([1.0, 9.0, 0.5])
+    learned = selection_score(feats, energy, rule="learned", hand="toy")
+    assert learned.argsort().tolist() == [1, 0, 2]
+    physics = selection_score(feats, energy, rule="physics")
+    assert physics.argsort().tolist() == [0, 1, 2]
+    assert torch.equal(selection_score(feats, energy, rule="learned", hand="no_model"), physics)
+    assert resolved_rule("learned", "toy") == "learned" and resolved_rule("learned", "no_model") == "physics"
+    with pytest.raises(ValueError, match="unknown selection rule"):
+        selection_score(feats, energy, rule="best")
+
+
+@pytest.mark.parametrize("path", sorted(MODELS_DIR.glob("*.json")), ids=lambda p: p.stem)
+def test_shipped_models_are_usable(path):
+    """Every shipped model loads, names a registered hand and known features, records how
+    it was trained, and scores real features to finite numbers."""
+    model = load_selection_model(path)
+    assert model.hand == path.stem and model.hand in build_registry().hand_names()
+    assert shipped_selection_model(model.hand) == model
+    loo = model.trained_on["leave_one_object_out"]
+    assert {"auc_model", "auc_physics", "pick_model", "pick_physics"} <= set(loo)
+    assert model.trained_on["candidates"] >= 96 and 0 < model.trained_on["held"] < model.trained_on["candidates"]
+    rng = np.random.default_rng(2)
+    z = model.logit(_features(8, rng), torch.as_tensor(rng.uniform(0, 5, 8)))
+    assert z.shape == (8,) and torch.isfinite(z).all()
