@@ -18,9 +18,10 @@ physics) of grasps recovered from:
 
 Every row uses one selection budget: K candidates per returned grasp (``--samples`` map
 samples × ``--restarts`` restarts for the model; 1 × K restarts for the deterministic exact
-and copied maps), ranked by the pipeline's selection rule, never by the simulator. Success
-is reported with its Wilson 95 % interval. Each finished cell is written to
-``--work/cells.json`` at once, so an interrupted run resumes where it stopped.
+and copied maps), ranked by the ``physics`` rule (the penetration gate, then the energy),
+never by the simulator. Success is reported with its Wilson 95 % interval. Each finished
+cell is written to ``--work/cells.json`` at once, so an interrupted run resumes where it
+stopped.
 """
 
 from __future__ import annotations
@@ -211,7 +212,8 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
     """OUT.json (the cells) and OUT.md (one table: object, maps, hand, held, interval)."""
     from cmt_core.io import atomic_write_text
 
-    lines = [f"Recovery energy `{args.energy}`, K candidates per returned grasp, selection by the pipeline's "
+    rule = "physics" if args.energy == "physics" else "energy"
+    lines = [f"Recovery energy `{args.energy}`, K candidates per returned grasp, selection by the `{rule}` "
              "rule; SAPIEN lift, 10 trials, default physics.", "",
              "| object | maps | hand | held | SR [95 % CI] | K | CPU s / grasp | contact-only |",
              "|---|---|---|---|---|---|---|---|"]
