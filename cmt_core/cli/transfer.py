@@ -197,7 +197,8 @@ def print_summary(s: dict) -> None:
         print(f"aligned the target to the template's frame (chamfer RMS {al['residual_m'] * 1000:.1f} mm; "
               "the transform is in the grasp file)")
     t = s["timings_s"]
-    print("stages (s): " + ", ".join(f"{k} {v:.2f}" for k, v in t.items()))
+    shown = {k: v for k, v in t.items() if k != "check" or v > 0}  # "check": only with --selection sim
+    print("stages (s): " + ", ".join(f"{k} {v:.2f}" for k, v in shown.items()))
     files = s.get("files", {})
     print(f"wrote {files.get('grasps')} and {files.get('maps')}")
     if files.get("pictures"):
