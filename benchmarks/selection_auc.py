@@ -64,7 +64,7 @@ def figures(d: dict, hand: str) -> dict:
     model = shipped_selection_model(hand)
     gate = d["physics"] - d["energy"]  # GATE_PENALTY where a candidate is beyond the gate, else 0
     if model is not None:
-        feats = {name: torch.as_tensor(d[name]) for name in FEATURE_NAMES if name != "energy"}
+        feats = {name: torch.as_tensor(d[name]) for name in FEATURE_NAMES if name != "energy" and name in d}
         logit = model.logit(CandidateFeatures(**feats), torch.as_tensor(d["energy"])).numpy()
         learned = gate - logit  # the learned rule's score: the gate, then -logit
     else:

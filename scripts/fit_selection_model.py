@@ -8,8 +8,9 @@ of them the demo's template or novel mug), the hand's shipped handle template is
 onto the mug (16 grasps, the pipeline's K candidates each), and *every* candidate is lifted
 in SAPIEN for ``--trials`` trials (the ``sim`` selection's check on all K). A candidate is
 labelled held when it holds in most trials. Each (hand, mug) is written to ``--work`` as it
-finishes, so an interrupted run resumes. A logistic model of held on the candidate's
-features (:data:`cmt_core.recovery.selection_model.FEATURE_NAMES`) is then fitted per hand and
+finishes (with every feature of
+:data:`cmt_core.recovery.selection_model.FEATURE_NAMES`), so an interrupted run resumes. A
+logistic model of held on the ``--features`` of each candidate is then fitted per hand and
 written to ``--out/<hand>.json`` with its provenance and its leave-one-mug-out figures: AUC,
 and the held share of the candidate it would pick per grasp against the ``physics`` rule's.
 """
@@ -25,7 +26,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cmt_core.recovery.selection_model import FEATURE_NAMES, MODELS_DIR, auc, fit_selection_model  # noqa: E402
+from cmt_core.recovery.selection_model import (  # noqa: E402
+    DEFAULT_FEATURES,
+    FEATURE_NAMES,
+    MODELS_DIR,
+    auc,
+    fit_selection_model,
+)
 
 DEFAULT_SEEDS = (101, 102, 103, 104)
 
@@ -55,12 +62,15 @@ def collect(hand: str, seed: int, work: Path, *, num: int, trials: int, simulato
     return dst
 
 
-def load(files: list[Path]):
-    """(X (N, F), held (N,), object index (N,), physics score (N,), K)."""
+def load(files: list[Path], names):
+    """(X (N, F) of the ``names`` features, held (N,), object index (N,), physics score (N,), K)."""
     xs, ys, objs, phys = [], [], [], []
     for i, path in enumerate(files):
         d = np.load(path)
-        xs.append(np.stack([d[name] for name in FEATURE_NAMES], axis=1))
+        missing = [name for name in names if name not in d]
+        if missing:
+            raise SystemExit(f"{path} was collected without {', '.join(missing)}; collect again into a new --work")
+        xs.append(np.stack([d[name] for name in names], axis=1))
         ys.append(d["rates"] > 0.5)
         objs.append(np.full(len(d["rates"]), i))
         phys.append(d["physics"])
@@ -68,12 +78,12 @@ def load(files: list[Path]):
     return np.concatenate(xs), np.concatenate(ys), np.concatenate(objs), np.concatenate(phys), k
 
 
-def leave_one_out(x, held, obj, physics, k, l2):
+def leave_one_out(x, held, obj, physics, k, l2, names):
     """Leave-one-mug-out: (AUC of the model, AUC of the physics rule, held share of the pick
     by the model, by the physics rule, at random, and of grasps with any held candidate)."""
     logits = np.zeros(len(held))
     for o in np.unique(obj):
-        m = fit_selection_model("loo", x[obj != o], held[obj != o], FEATURE_NAMES, l2=l2)
+        m = fit_selection_model("loo", x[obj != o], held[obj != o], names, l2=l2)
         z = (x[obj == o] - np.array(m.mean)) / np.array(m.std)
         logits[obj == o] = z @ np.array(m.weights) + m.bias
     h, lg, ph = held.reshape(-1, k), logits.reshape(-1, k), physics.reshape(-1, k)
@@ -91,6 +101,9 @@ def main(argv=None) -> int:
     p.add_argument("--trials", type=int, default=3, help="lift trials per candidate (default 3)")
     p.add_argument("--simulator", default="sapien")
     p.add_argument("--l2", type=float, default=1.0, help="L2 penalty of the logistic fit (default 1)")
+    p.add_argument("--features", nargs="+", default=list(DEFAULT_FEATURES), choices=FEATURE_NAMES, metavar="NAME",
+                   help=f"features the model reads (default: {' '.join(DEFAULT_FEATURES)}; any of "
+                        f"{' '.join(FEATURE_NAMES)})")
     p.add_argument("--work", type=Path, default=Path("selection_work"), help="collected candidates (resumable)")
     p.add_argument("--out", type=Path, default=MODELS_DIR)
     args = p.parse_args(argv)
@@ -100,14 +113,14 @@ def main(argv=None) -> int:
     for hand in args.hands:
         files = [collect(hand, s, args.work, num=args.num, trials=args.trials, simulator=args.simulator)
                  for s in args.seeds]
-        x, held, obj, physics, k = load(files)
-        loo = leave_one_out(x, held, obj, physics, k, args.l2)
+        x, held, obj, physics, k = load(files, args.features)
+        loo = leave_one_out(x, held, obj, physics, k, args.l2, args.features)
         trained_on = {"objects": f"generated mugs, seeds {', '.join(map(str, args.seeds))}",
                       "template": f"the shipped handle template of {hand}", "grasps_per_object": args.num,
                       "candidates_per_grasp": k, "candidates": int(len(held)), "held": int(held.sum()),
                       "trials": args.trials, "simulator": args.simulator, "l2": args.l2,
                       "leave_one_object_out": {key: round(v, 4) for key, v in loo.items()}}
-        model = fit_selection_model(hand, x, held, FEATURE_NAMES, l2=args.l2, trained_on=trained_on)
+        model = fit_selection_model(hand, x, held, args.features, l2=args.l2, trained_on=trained_on)
         path = model.save(args.out / f"{hand}.json")
         print(f"{hand}: {len(held)} candidates, held {held.mean():.2f}; leave one mug out: AUC {loo['auc_model']:.2f} "
               f"(physics rule {loo['auc_physics']:.2f}); pick held {loo['pick_model']:.2f} (physics "

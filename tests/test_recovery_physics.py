@@ -188,3 +188,27 @@ def test_selection_prefers_candidates_within_the_penetration_gate():
     assert int(selection_score(f, energy, rule="energy").argmin()) == 0
     with pytest.raises(ValueError, match="unknown selection rule"):
         selection_score(f, energy, rule="luck")
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_selection_features_tell_a_pinch_from_a_hand_beside_the_object(name):
+    """The features a selection model reads: a thumb-and-finger pinch of a box has its thumb
+    on the surface, two or more fingers within reach, touching points and contacts near the
+    box; the same hand moved 28 cm off has none of them. The two penetrations are the parts of
+    ``penetration_mm``."""
+    from cmt_core.recovery.score import GAP_CLIP_MM, REACH
+    from cmt_core.testing.pinch import box_mesh, pinch_grasp
+
+    hand = load_registered_hand(name)
+    half = 0.0175
+    held = pinch_grasp(hand, half).pose
+    away = held.clone()
+    away[:, :3] += torch.tensor([0.2, 0.2, 0.0], dtype=away.dtype)
+    cloud = ObjectCloud.from_mesh(box_mesh(half), 2048)
+    f = candidate_features(hand, torch.cat([held, away]), cloud.points, cloud.normals, cloud.sdf("grid"))
+    assert float(f.thumb_gap_mm[0]) <= REACH * 1000 and int(f.fingers_near[0]) >= 2
+    assert float(f.touching[0]) > 0 and float(f.contact_offset[0]) < 1.5
+    assert float(f.thumb_gap_mm[1]) > REACH * 1000 and float(f.palm_gap_mm[1]) <= GAP_CLIP_MM
+    assert int(f.fingers_near[1]) == 0 and float(f.touching[1]) == 0 and float(f.contact_offset[1]) == 2.0
+    assert torch.allclose(torch.maximum(f.hand_in_object_mm, f.object_in_hand_mm), f.penetration_mm)
+    assert set(f.as_dict()) >= {"penetration_mm", "closure", "thumb_gap_mm", "contact_offset"}

@@ -21,7 +21,7 @@ def setup():
     hand = registry.load_hand("shadowhand", surface_points=512)
     held = pinch_grasp(hand, HALF).pose[0]
     away = held.clone()
-    away[:3] += torch.tensor([0.0, 0.0, 0.06], dtype=away.dtype)  # 6 cm off: touches nothing
+    away[:3] += torch.tensor([0.0, 0.0, 0.06], dtype=away.dtype)  # slid 6 cm along the box: no pinch
     return registry, hand, held, away
 
 

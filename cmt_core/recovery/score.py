@@ -12,7 +12,18 @@ the lift test judges, measured on the candidate's final pose (object frame, metr
 - ``closure``: the distance from the origin of the convex hull of the contact wrenches,
   each part within reach contributing the edges of its friction cone (unit forces, torques
   about the object's centre in units of its radius): 0 when the contacts can balance any
-  push, up to 1 when they all push one way (:func:`wrench_hull_distance`).
+  push, up to 1 when they all push one way (:func:`wrench_hull_distance`);
+
+and, read by selection models (:mod:`.selection_model`) rather than the fixed rules:
+
+- ``hand_in_object_mm`` and ``object_in_hand_mm``: the two penetrations apart;
+- ``thumb_gap_mm`` and ``palm_gap_mm``: the signed distance to the surface of the closest
+  thumb part and of the palm, clipped to [−GAP_CLIP_MM, GAP_CLIP_MM] (a hand without the part
+  reads the upper bound);
+- ``fingers_near``: fingers (thumb included) with a part within reach;
+- ``touching``: the share of the hand's surface points within 2 mm of the surface;
+- ``contact_offset``: the distance of the centroid of the parts within reach from the
+  object's centre, in units of its radius (2 with none within reach).
 
 :func:`selection_score` combines them into one number per candidate, lower is better
 (:func:`cmt_core.transfer.selection.select_candidates` keeps the best of each grasp's).
@@ -27,7 +38,9 @@ import torch
 from torch import Tensor
 
 from ..metrics import CONTACT_PART_THRESHOLD, MAX_PENETRATION_MM, object_in_hand_depth
-from ..parts import NUM_PARTS
+from ..parts import NUM_PARTS, PART_FINGER, PART_IDS
+
+FINGERS = ("thumb", "index", "middle", "ring", "little")  #: the fingers ``fingers_near`` counts
 
 #: parts within this of the surface contribute to the closure measure (the squeeze's reach, m)
 REACH = 0.005
@@ -38,19 +51,39 @@ HULL_ITERATIONS = 64  #: Frank-Wolfe iterations of the hull distance
 SCORE_RULES = ("physics", "learned", "energy")
 GATE_SPARE_MM = 1.0  #: mm below the penetration gate a candidate must stay to rank first
 GATE_PENALTY = 1e6  #: added to the score of a candidate beyond it
+GAP_CLIP_MM = 20.0  #: the thumb and palm gaps are clipped to ± this
+
+#: the features the fixed rules read; the rest are optional (None where not computed)
+CORE_FEATURES = ("penetration_mm", "contact_parts", "near_parts", "closure")
+EXTRA_FEATURES = ("hand_in_object_mm", "object_in_hand_mm", "thumb_gap_mm", "palm_gap_mm", "fingers_near",
+                  "touching", "contact_offset")
 
 
 @dataclass
 class CandidateFeatures:
-    """Per-candidate features, each (B,)."""
+    """Per-candidate features, each (B,) (see the module docstring)."""
 
     penetration_mm: Tensor
     contact_parts: Tensor
     near_parts: Tensor
     closure: Tensor
+    hand_in_object_mm: Tensor | None = None
+    object_in_hand_mm: Tensor | None = None
+    thumb_gap_mm: Tensor | None = None
+    palm_gap_mm: Tensor | None = None
+    fingers_near: Tensor | None = None
+    touching: Tensor | None = None
+    contact_offset: Tensor | None = None
 
     def as_dict(self) -> dict[str, Tensor]:
-        return {k: getattr(self, k) for k in ("penetration_mm", "contact_parts", "near_parts", "closure")}
+        """The features that are set, by name."""
+        return {k: getattr(self, k) for k in CORE_FEATURES + EXTRA_FEATURES if getattr(self, k) is not None}
+
+    @classmethod
+    def cat(cls, parts: list["CandidateFeatures"]) -> "CandidateFeatures":
+        """The features of several batches, one after another (a feature set in every part)."""
+        names = [k for k in CORE_FEATURES + EXTRA_FEATURES if all(getattr(f, k) is not None for f in parts)]
+        return cls(**{k: torch.cat([getattr(f, k) for f in parts]) for k in names})
 
 
 def wrench_hull_distance(wrenches: Tensor, mask: Tensor, iterations: int = HULL_ITERATIONS) -> Tensor:
@@ -99,6 +132,9 @@ def candidate_features(hand, poses: Tensor, points: Tensor, normals: Tensor, obj
     centre = pts.mean(0)
     radius = float((pts - centre).norm(dim=-1).max().clamp_min(1e-3))
     parts = hand.surface_parts.to(hand.device).long()
+    thumb = torch.tensor([PART_IDS[f"thumb_{k}"] for k in ("proximal", "middle", "distal")], device=hand.device)
+    finger_of = torch.tensor([FINGERS.index(PART_FINGER[j]) if j in PART_FINGER else -1 for j in range(NUM_PARTS)],
+                             device=hand.device)
     with torch.no_grad():
         for rows in poses.split(chunk):
             state = hand.forward(rows.to(hand.device, hand.dtype))
@@ -123,14 +159,27 @@ def candidate_features(hand, poses: Tensor, points: Tensor, normals: Tensor, obj
             wrench = torch.cat([edges, torch.cross(r, edges, dim=-1)], dim=-1).reshape(b, -1, 6)
             reach = (has & (gap <= REACH))
             closure = wrench_hull_distance(wrench, reach[..., None].expand(-1, -1, CONE_EDGES).reshape(b, -1))
+            gap_mm = torch.where(has, gap * 1000.0, GAP_CLIP_MM).clamp(-GAP_CLIP_MM, GAP_CLIP_MM)
+            fingers = torch.zeros(b, len(FINGERS), dtype=torch.long, device=sd.device)
+            fingers.scatter_reduce_(1, finger_of[finger_of >= 0][None].expand(b, -1), reach[:, finger_of >= 0].long(),
+                                    "amax")
+            w = reach.to(x.dtype)[..., None]
+            centroid = (x * w).sum(1) / w.sum(1).clamp_min(1.0)
+            offset = torch.where(reach.any(-1), (centroid - centre).norm(dim=-1) / radius, 2.0)
             out.append(CandidateFeatures(
                 penetration_mm=torch.maximum(in_object, in_hand) * 1000.0,
                 contact_parts=(has & (gap <= CONTACT_PART_THRESHOLD)).sum(-1),
                 near_parts=reach.sum(-1),
                 closure=closure,
+                hand_in_object_mm=in_object * 1000.0,
+                object_in_hand_mm=in_hand * 1000.0,
+                thumb_gap_mm=gap_mm[:, thumb].amin(-1),
+                palm_gap_mm=gap_mm[:, PART_IDS["palm"]],
+                fingers_near=(fingers > 0).sum(-1),
+                touching=(sd <= CONTACT_PART_THRESHOLD).to(sd.dtype).mean(-1),
+                contact_offset=offset,
             ))
-    return CandidateFeatures(*(torch.cat([getattr(f, k) for f in out]) for k in
-                               ("penetration_mm", "contact_parts", "near_parts", "closure")))
+    return CandidateFeatures.cat(out)
 
 
 def resolved_rule(rule: str, hand: str | None) -> str:
@@ -167,5 +216,5 @@ def selection_score(features: CandidateFeatures, energy: Tensor | None = None, r
     return GATE_PENALTY * over + energy
 
 
-__all__ = ["CandidateFeatures", "candidate_features", "resolved_rule", "selection_score", "wrench_hull_distance",
+__all__ = ["CORE_FEATURES", "EXTRA_FEATURES", "CandidateFeatures", "candidate_features", "resolved_rule", "selection_score", "wrench_hull_distance",
            "SCORE_RULES"]

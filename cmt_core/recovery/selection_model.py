@@ -34,8 +34,12 @@ from torch import Tensor
 FORMAT = "cmt-selection-model"
 #: where the shipped per-hand models live
 MODELS_DIR = Path(__file__).resolve().parents[1] / "assets" / "selection"
-#: the candidate features a model may read
-FEATURE_NAMES = ("closure", "energy", "penetration_mm", "contact_parts", "near_parts")
+#: the candidate features a model may read: the energy and every
+#: :class:`~cmt_core.recovery.score.CandidateFeatures` field
+FEATURE_NAMES = ("closure", "energy", "penetration_mm", "contact_parts", "near_parts", "hand_in_object_mm",
+                 "object_in_hand_mm", "thumb_gap_mm", "palm_gap_mm", "fingers_near", "touching", "contact_offset")
+#: the features ``scripts/fit_selection_model.py`` fits by default
+DEFAULT_FEATURES = FEATURE_NAMES[:5]
 
 
 class SelectionModelError(ValueError):
@@ -50,7 +54,10 @@ def feature_matrix(features, energy: Tensor, names) -> Tensor:
         if name == "energy":
             cols.append(energy)
         elif name in FEATURE_NAMES:
-            cols.append(getattr(features, name))
+            value = getattr(features, name)
+            if value is None:
+                raise SelectionModelError(f"selection feature {name!r} was not computed for these candidates")
+            cols.append(value)
         else:
             raise SelectionModelError(f"unknown selection feature {name!r}; known: {', '.join(FEATURE_NAMES)}")
     return torch.stack([c.detach().to(torch.float64).reshape(-1).cpu() for c in cols], dim=-1)
@@ -175,5 +182,5 @@ def auc(score: np.ndarray, held: np.ndarray) -> float:
     return float((pos[:, None] > neg[None]).mean() + 0.5 * (pos[:, None] == neg[None]).mean())
 
 
-__all__ = ["FEATURE_NAMES", "MODELS_DIR", "SelectionModel", "SelectionModelError", "auc", "feature_matrix",
+__all__ = ["DEFAULT_FEATURES", "FEATURE_NAMES", "MODELS_DIR", "SelectionModel", "SelectionModelError", "auc", "feature_matrix",
            "fit_logistic", "fit_selection_model", "load_selection_model", "shipped_selection_model"]
