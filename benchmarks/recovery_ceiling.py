@@ -1,7 +1,8 @@
 """How well recovery turns maps into grasps that hold, by where the maps come from.
 
     OMP_NUM_THREADS=1 python benchmarks/recovery_ceiling.py --reference DIR [--objects 025_mug ...]
-        [--hands shadowhand inspire mano] [--num 16] [--energy physics|paper] [--work DIR]
+        [--hands shadowhand inspire mano] [--num 16] [--energy physics|paper]
+        [--selection physics|learned|energy] [--work DIR]
         [--out benchmarks/results/recovery_ceiling]
 
 ``--reference DIR`` is the folder holding ``objects/ycb`` (default ``$CMT_REFERENCE_DIR``).
@@ -18,8 +19,8 @@ physics) of grasps recovered from:
 
 Every row uses one selection budget: K candidates per returned grasp (``--samples`` map
 samples × ``--restarts`` restarts for the model; 1 × K restarts for the deterministic exact
-and copied maps), ranked by the ``physics`` rule (the penetration gate, then the energy),
-never by the simulator. Success is reported with its Wilson 95 % interval. Each finished
+and copied maps), ranked by the ``physics`` rule (the penetration gate, then the energy;
+``--selection`` picks another rule), never by the simulator. Success is reported with its Wilson 95 % interval. Each finished
 cell is written to ``--work/cells.json`` at once, so an interrupted run resumes where it
 stopped.
 """
@@ -108,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--restarts", type=int, default=3, help="restarts per map sample (default 3)")
     ap.add_argument("--samples", type=int, default=2, help="model map samples per grasp (default 2)")
     ap.add_argument("--energy", choices=["physics", "paper"], default="physics")
+    ap.add_argument("--selection", choices=["physics", "learned", "energy"], default=None,
+                    help="how each grasp's candidates are ranked (default: physics; energy with --energy paper)")
     ap.add_argument("--work", default="cmt_ceiling_work", help="held source grasps and finished cells")
     ap.add_argument("--out", default=None, help="write OUT.json and OUT.md")
     ap.add_argument("--seed", type=int, default=0)
@@ -135,13 +138,14 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    cells_file = work / f"cells_{args.energy}.json"
+    selection = args.selection or ("physics" if args.energy == "physics" else "energy")
+    cells_file = work / (f"cells_{args.energy}.json" if args.selection is None else
+                         f"cells_{args.energy}_{selection}.json")
     cells = json.loads(cells_file.read_text()) if cells_file.is_file() else {}
     k = args.samples * args.restarts
     pipe = TransferPipeline(config=TransferConfig(samples_per_grasp=args.samples))
     registry = pipe.registry
     simulator = registry.load_simulator("sapien")
-    selection = "physics" if args.energy == "physics" else "energy"
     det_config = RecoveryConfig.preset(args.energy, restarts=k, seed=args.seed)  # deterministic maps: K restarts
     model_config = RecoveryConfig.preset(args.energy, restarts=args.restarts, seed=args.seed)
 
@@ -212,7 +216,7 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
     """OUT.json (the cells) and OUT.md (one table: object, maps, hand, held, interval)."""
     from cmt_core.io import atomic_write_text
 
-    rule = "physics" if args.energy == "physics" else "energy"
+    rule = args.selection or ("physics" if args.energy == "physics" else "energy")
     lines = [f"Recovery energy `{args.energy}`, K candidates per returned grasp, selection by the `{rule}` "
              "rule; SAPIEN lift, 10 trials, default physics.", "",
              "| object | maps | hand | held | SR [95 % CI] | K | CPU s / grasp | contact-only |",
@@ -224,8 +228,8 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
                      f"[{lo:.2f}, {hi:.2f}] | {c.get('candidates', k)} | {c['cpu_s_per_grasp']:.2f} | "
                      f"{c['contact_only']} |")
     out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out.with_suffix(".json"), json.dumps({"energy": args.energy, "cells": cells},
-                                                           indent=1) + "\n")
+    atomic_write_text(out.with_suffix(".json"), json.dumps({"energy": args.energy, "selection": rule,
+                                                            "cells": cells}, indent=1) + "\n")
     atomic_write_text(out.with_suffix(".md"), "\n".join(lines) + "\n")
 
 
