@@ -98,3 +98,34 @@ def test_shipped_models_are_usable(path):
     rng = np.random.default_rng(2)
     z = model.logit(_features(8, rng), torch.as_tensor(rng.uniform(0, 5, 8)))
     assert z.shape == (8,) and torch.isfinite(z).all()
+
+
+def test_fit_script_leaves_one_mug_out(tmp_path):
+    """``scripts/fit_selection_model.py``'s figures: candidates collected per (task, mug) are
+    grouped by mug, and a model of labels that follow closure beats a score that is noise,
+    both in AUC and in the held share of its per-grasp pick."""
+    import importlib.util
+
+    from cmt_core.recovery.selection_model import DEFAULT_FEATURES
+
+    path = MODELS_DIR.parents[1].parent / "scripts" / "fit_selection_model.py"
+    spec = importlib.util.spec_from_file_location("fit_selection_model_script", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    rng = np.random.default_rng(3)
+    k, files = 6, []
+    for i, seed in enumerate((101, 101, 102, 103)):  # two tasks on mug 101
+        n = 16 * k
+        cols = {name: rng.normal(size=n) for name in FEATURE_NAMES}
+        rates = (rng.uniform(size=n) < 1 / (1 + np.exp(3 * cols["closure"]))).astype(float)
+        f = tmp_path / f"h_{i}.npz"
+        np.savez(f, rates=rates, physics=rng.normal(size=n), k=np.array(k), **cols)
+        files.append((f, seed))
+    x, held, obj, physics, kk = script.load(files, list(DEFAULT_FEATURES))
+    assert x.shape == (4 * 16 * k, len(DEFAULT_FEATURES)) and kk == k
+    assert sorted(set(obj.tolist())) == [101, 102, 103] and (obj == 101).sum() == 2 * 16 * k
+    loo = script.leave_one_out(x, held, obj, physics, k, 1.0, list(DEFAULT_FEATURES))
+    assert loo["auc_model"] > 0.7 and abs(loo["auc_physics"] - 0.5) < 0.1
+    assert loo["pick_model"] > loo["pick_physics"] and loo["any_held"] >= loo["pick_model"]
+    with pytest.raises(SystemExit, match="collected without"):
+        script.load(files, ["closure", "no_such_feature"])
