@@ -59,7 +59,7 @@ def register(sub) -> None:
     p.add_argument("--energy", choices=["physics", "paper"], default="physics",
                    help="recovery energy: 'physics' (default: adds object-in-hand penetration, self-penetration and "
                         "closure) or 'paper' (the paper's energy, one sample, restarts chosen by energy)")
-    p.add_argument("--selection", choices=["physics", "learned", "energy", "sim"], default=None,
+    p.add_argument("--selection", choices=["learned", "physics", "energy", "sim"], default=None,
                    help="how candidates are ranked: 'learned' (penetration gate, then the hand's fitted selection "
                         "model; default, 'physics' for a hand without one; 'energy' with --energy paper), 'physics' "
                         "(the gate, then energy), 'energy', or 'sim' ('physics', then a short simulation of each "
