@@ -20,9 +20,9 @@ physics) of grasps recovered from:
 Every row uses one selection budget: K candidates per returned grasp (``--samples`` map
 samples × ``--restarts`` restarts for the model; 1 × K restarts for the deterministic exact
 and copied maps), ranked by the ``physics`` rule (the penetration gate, then the energy;
-``--selection`` picks another rule), never by the simulator. Success is reported with its Wilson 95 % interval. Each finished
-cell is written to ``--work/cells.json`` at once, so an interrupted run resumes where it
-stopped.
+``--selection`` picks another rule), never by the simulator. Success is reported with its
+Wilson 95 % interval. Each finished cell is written to ``--work/cells_*.json`` at once, so an
+interrupted run resumes where it stopped.
 """
 
 from __future__ import annotations

@@ -89,8 +89,9 @@ def load(files: list[tuple[Path, int]], names):
 
 
 def leave_one_out(x, held, obj, physics, k, l2, names):
-    """Leave-one-mug-out (every task's candidates on that mug): (AUC of the model, AUC of the physics rule, held share of the pick
-    by the model, by the physics rule, at random, and of grasps with any held candidate)."""
+    """Leave-one-mug-out, every task's candidates on that mug left out together: (AUC of the
+    model, AUC of the physics rule, held share of the pick by the model, by the physics rule,
+    at random, and of grasps with any held candidate)."""
     logits = np.zeros(len(held))
     for o in np.unique(obj):
         m = fit_selection_model("loo", x[obj != o], held[obj != o], names, l2=l2)

@@ -29,8 +29,9 @@ def register(sub) -> None:
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures")
     p.add_argument("--selection", choices=["learned", "physics", "sim"], default=None,
                    help="how each grasp's candidates are chosen: 'learned' (the hand's fitted selection model; "
-                        "default; 'physics' for a hand without one), 'physics' (the penetration gate, then energy) or 'sim' (then a short simulation "
-                        "of the best three, in --simulator; see `cmt transfer --help`)")
+                        "default; 'physics' for a hand without one), 'physics' (the penetration gate, then "
+                        "energy) or 'sim' (then a short simulation of the best three, in --simulator; see "
+                        "`cmt transfer --help`)")
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: the shipped one)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=count(0), default=0)

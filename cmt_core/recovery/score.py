@@ -216,5 +216,5 @@ def selection_score(features: CandidateFeatures, energy: Tensor | None = None, r
     return GATE_PENALTY * over + energy
 
 
-__all__ = ["CORE_FEATURES", "EXTRA_FEATURES", "CandidateFeatures", "candidate_features", "resolved_rule", "selection_score", "wrench_hull_distance",
-           "SCORE_RULES"]
+__all__ = ["CORE_FEATURES", "EXTRA_FEATURES", "CandidateFeatures", "candidate_features", "resolved_rule",
+           "selection_score", "wrench_hull_distance", "SCORE_RULES"]

@@ -182,5 +182,5 @@ def auc(score: np.ndarray, held: np.ndarray) -> float:
     return float((pos[:, None] > neg[None]).mean() + 0.5 * (pos[:, None] == neg[None]).mean())
 
 
-__all__ = ["DEFAULT_FEATURES", "FEATURE_NAMES", "MODELS_DIR", "SelectionModel", "SelectionModelError", "auc", "feature_matrix",
-           "fit_logistic", "fit_selection_model", "load_selection_model", "shipped_selection_model"]
+__all__ = ["DEFAULT_FEATURES", "FEATURE_NAMES", "MODELS_DIR", "SelectionModel", "SelectionModelError", "auc",
+           "feature_matrix", "fit_logistic", "fit_selection_model", "load_selection_model", "shipped_selection_model"]
