@@ -40,9 +40,11 @@ DEFAULT_TASKS = ("hold_handle",)  #: the shipped models: the handle template onl
 TASK_WORDS = {"hold_handle": "handle", "wrap_body": "body-wrap"}  #: how the provenance names a task
 
 
-def collect(hand: str, seed: int, work: Path, task: str, *, num: int, trials: int, simulator: str) -> Path | None:
-    """Candidates of ``hand`` transferred from its ``task`` template onto generated mug ``seed``,
-    with their features and held shares; None when the hand has no template of ``task``."""
+def collect(hand: str, seed: int, work: Path, task: str, *, num: int, trials: int, simulator: str,
+            template_hand: str | None = None) -> Path | None:
+    """Candidates of ``hand`` transferred from the ``task`` template of ``template_hand``
+    (default: ``hand``'s own) onto generated mug ``seed``, with their features and held
+    shares; None when there is no such template."""
     from cmt_core.data.categories import generate
     from cmt_core.data.tasks import find_task
     from cmt_core.io import atomic_write
@@ -52,7 +54,7 @@ def collect(hand: str, seed: int, work: Path, task: str, *, num: int, trials: in
 
     if seed in (TEMPLATE_SEED, TARGET_SEED):
         raise SystemExit(f"seed {seed} is the demo's own mug; train on other mugs")
-    template = template_grasp_file(hand, task)
+    template = template_grasp_file(template_hand or hand, task)
     if template is None:
         return None
     dst = work / (f"{hand}_{seed}.npz" if task == "hold_handle" else f"{hand}_{task}_{seed}.npz")
@@ -111,6 +113,9 @@ def main(argv=None) -> int:
     p.add_argument("--tasks", nargs="+", default=list(DEFAULT_TASKS), metavar="TASK",
                    help=f"template tasks transferred onto each mug (default: {' '.join(DEFAULT_TASKS)}; a hand "
                         "without a task's template is fitted without it)")
+    p.add_argument("--template-hand", metavar="HAND",
+                   help="transfer this built-in hand's templates (default: each hand's own; a hand added as a "
+                        "plugin has none: e.g. --template-hand shadowhand)")
     p.add_argument("--num", type=int, default=16, help="grasps per mug and task (default 16)")
     p.add_argument("--trials", type=int, default=3, help="lift trials per candidate (default 3)")
     p.add_argument("--simulator", default="sapien")
@@ -127,8 +132,8 @@ def main(argv=None) -> int:
     for hand in args.hands:
         files, tasks = [], []
         for task in args.tasks:
-            got = [(collect(hand, s, args.work, task, num=args.num, trials=args.trials, simulator=args.simulator), s)
-                   for s in args.seeds]
+            got = [(collect(hand, s, args.work, task, num=args.num, trials=args.trials, simulator=args.simulator,
+                            template_hand=args.template_hand), s) for s in args.seeds]
             if got[0][0] is None:
                 print(f"{hand}: no shipped {task!r} template; fitted without it", flush=True)
                 continue
@@ -140,7 +145,7 @@ def main(argv=None) -> int:
         loo = leave_one_out(x, held, obj, physics, k, args.l2, args.features)
         trained_on = {"objects": f"generated mugs, seeds {', '.join(map(str, args.seeds))}",
                       "template": f"the shipped {' and '.join(TASK_WORDS.get(t, t) for t in tasks)} "
-                                  f"template{'s' if len(tasks) > 1 else ''} of {hand}",
+                                  f"template{'s' if len(tasks) > 1 else ''} of {args.template_hand or hand}",
                       "grasps_per_object": args.num,
                       "candidates_per_grasp": k, "candidates": int(len(held)), "held": int(held.sum()),
                       "trials": args.trials, "simulator": args.simulator, "l2": args.l2,

@@ -129,3 +129,25 @@ def test_fit_script_leaves_one_mug_out(tmp_path):
     assert loo["pick_model"] > loo["pick_physics"] and loo["any_held"] >= loo["pick_model"]
     with pytest.raises(SystemExit, match="collected without"):
         script.load(files, ["closure", "no_such_feature"])
+
+
+def test_models_of_plugin_hands_are_found_through_the_environment(tmp_path, monkeypatch):
+    """``$CMT_SELECTION_MODELS/<hand>.json`` is searched before the shipped models, a hand
+    with no file anywhere has none, and a file that names another hand is refused."""
+    from cmt_core.recovery.selection_model import MODELS_ENV, selection_model_path
+
+    rng = np.random.default_rng(4)
+    mine = fit_selection_model("shadowhand", rng.normal(size=(40, 2)), rng.uniform(size=40) < 0.5,
+                               ["closure", "energy"])
+    mine.save(tmp_path / "shadowhand.json")
+    fit_selection_model("inspire", rng.normal(size=(40, 1)), rng.uniform(size=40) < 0.5, ["closure"]).save(
+        tmp_path / "myhand.json")
+    monkeypatch.setenv(MODELS_ENV, str(tmp_path))
+    assert selection_model_path("shadowhand") == tmp_path / "shadowhand.json"
+    assert shipped_selection_model("shadowhand") == mine
+    assert selection_model_path("mano") == MODELS_DIR / "mano.json"  # not in the folder: the shipped one
+    assert shipped_selection_model("no_such_hand") is None
+    with pytest.raises(SelectionModelError, match="a selection model of 'inspire', not of 'myhand'"):
+        shipped_selection_model("myhand")
+    monkeypatch.delenv(MODELS_ENV)
+    assert shipped_selection_model("shadowhand") == load_selection_model(MODELS_DIR / "shadowhand.json")

@@ -15,14 +15,16 @@ A model file (JSON, one per hand, ``cmt_core/assets/selection/<hand>.json``)::
      "weights": [...], "bias": b,                  # logit = w · (x − mean) / std + b
      "trained_on": {...}}                          # provenance: objects, trials, counts, AUC
 
-``python scripts/fit_selection_model.py`` regenerates the shipped files. A hand without a
-file (a newly added one) is ranked by the ``physics`` rule.
+``python scripts/fit_selection_model.py`` regenerates the shipped files. A hand added as a
+plugin finds its model in the folder ``$CMT_SELECTION_MODELS`` names (searched before the
+shipped ones); a hand without a file is ranked by the ``physics`` rule.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -34,6 +36,8 @@ from torch import Tensor
 FORMAT = "cmt-selection-model"
 #: where the shipped per-hand models live
 MODELS_DIR = Path(__file__).resolve().parents[1] / "assets" / "selection"
+#: environment variable naming a folder of further ``<hand>.json`` models, searched first
+MODELS_ENV = "CMT_SELECTION_MODELS"
 #: the candidate features a model may read: the energy and every
 #: :class:`~cmt_core.recovery.score.CandidateFeatures` field
 FEATURE_NAMES = ("closure", "energy", "penetration_mm", "contact_parts", "near_parts", "hand_in_object_mm",
@@ -130,11 +134,32 @@ def load_selection_model(path: str | Path) -> SelectionModel:
     return SelectionModel.from_dict(data, str(path))
 
 
-@lru_cache(maxsize=64)
+def selection_model_path(hand: str) -> Path | None:
+    """The model file of ``hand``: ``$CMT_SELECTION_MODELS/<hand>.json`` when that folder has
+    one, else the shipped one; None when neither exists."""
+    folders = [Path(os.environ[MODELS_ENV])] if os.environ.get(MODELS_ENV) else []
+    for folder in folders + [MODELS_DIR]:
+        path = folder / f"{hand}.json"
+        if path.is_file():
+            return path
+    return None
+
+
 def shipped_selection_model(hand: str) -> SelectionModel | None:
-    """The shipped model of ``hand``, or None when it has none."""
-    path = MODELS_DIR / f"{hand}.json"
-    return load_selection_model(path) if path.is_file() else None
+    """The model of ``hand`` (:func:`selection_model_path`), or None when it has none; a file
+    whose ``hand`` is another is refused."""
+    path = selection_model_path(hand)
+    if path is None:
+        return None
+    model = _load_cached(str(path), path.stat().st_mtime_ns)
+    if model.hand != hand:
+        raise SelectionModelError(f"{path}: a selection model of {model.hand!r}, not of {hand!r}")
+    return model
+
+
+@lru_cache(maxsize=64)
+def _load_cached(path: str, mtime_ns: int) -> SelectionModel:
+    return load_selection_model(path)
 
 
 def fit_logistic(x: np.ndarray, y: np.ndarray, l2: float = 1.0, iterations: int = 100) -> tuple[np.ndarray, float]:
@@ -182,5 +207,6 @@ def auc(score: np.ndarray, held: np.ndarray) -> float:
     return float((pos[:, None] > neg[None]).mean() + 0.5 * (pos[:, None] == neg[None]).mean())
 
 
-__all__ = ["DEFAULT_FEATURES", "FEATURE_NAMES", "MODELS_DIR", "SelectionModel", "SelectionModelError", "auc",
-           "feature_matrix", "fit_logistic", "fit_selection_model", "load_selection_model", "shipped_selection_model"]
+__all__ = ["DEFAULT_FEATURES", "FEATURE_NAMES", "MODELS_DIR", "MODELS_ENV", "SelectionModel", "SelectionModelError", "auc",
+           "feature_matrix", "fit_logistic", "fit_selection_model", "load_selection_model", "selection_model_path",
+           "shipped_selection_model"]
