@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cmt_core.recovery.score import CandidateFeatures
+from cmt_core.recovery.score import CandidateFeatures, selection_score
 from cmt_core.recovery.selection_model import FEATURE_NAMES, auc, shipped_selection_model
 
 HANDS = ("shadowhand", "inspire", "mano")
@@ -62,11 +62,11 @@ def figures(d: dict, hand: str) -> dict:
     held = d["rates"] > 0.5
     k = int(d["k"])
     model = shipped_selection_model(hand)
-    gate = d["physics"] - d["energy"]  # GATE_PENALTY where a candidate is beyond the gate, else 0
     if model is not None:
-        feats = {name: torch.as_tensor(d[name]) for name in FEATURE_NAMES if name != "energy" and name in d}
-        logit = model.logit(CandidateFeatures(**feats), torch.as_tensor(d["energy"])).numpy()
-        learned = gate - logit  # the learned rule's score: the gate, then -logit
+        logit = model.logit_of_matrix(np.stack([d[name] for name in model.features], axis=1))
+        feats = CandidateFeatures(**{name: torch.as_tensor(d[name]) for name in FEATURE_NAMES
+                                     if name != "energy" and name in d})
+        learned = selection_score(feats, torch.as_tensor(d["energy"]), rule="learned", hand=hand).numpy()
     else:
         logit = learned = None
     rows = np.arange(len(held) // k)

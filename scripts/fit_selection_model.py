@@ -97,8 +97,7 @@ def leave_one_out(x, held, obj, physics, k, l2, names):
     logits = np.zeros(len(held))
     for o in np.unique(obj):
         m = fit_selection_model("loo", x[obj != o], held[obj != o], names, l2=l2)
-        z = (x[obj == o] - np.array(m.mean)) / np.array(m.std)
-        logits[obj == o] = z @ np.array(m.weights) + m.bias
+        logits[obj == o] = m.logit_of_matrix(x[obj == o])
     h, lg, ph = held.reshape(-1, k), logits.reshape(-1, k), physics.reshape(-1, k)
     rows = np.arange(len(h))
     return dict(auc_model=auc(logits, held), auc_physics=auc(-physics, held),

@@ -39,6 +39,7 @@ from torch import Tensor
 
 from ..metrics import CONTACT_PART_THRESHOLD, MAX_PENETRATION_MM, object_in_hand_depth
 from ..parts import NUM_PARTS, PART_FINGER, PART_IDS
+from . import selection_model
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")  #: the fingers ``fingers_near`` counts
 
@@ -182,13 +183,18 @@ def candidate_features(hand, poses: Tensor, points: Tensor, normals: Tensor, obj
     return CandidateFeatures.cat(out)
 
 
+def _learned_model(rule: str, hand: str | None):
+    """``hand``'s selection model when ``rule`` is ``"learned"`` and it has one, else None."""
+    if rule != "learned" or hand is None:
+        return None
+    return selection_model.shipped_selection_model(hand)
+
+
 def resolved_rule(rule: str, hand: str | None) -> str:
     """The rule :func:`selection_score` applies: ``"learned"`` falls back to ``"physics"``
     for a hand without a selection model (:mod:`cmt_core.recovery.selection_model`)."""
     if rule == "learned":
-        from .selection_model import shipped_selection_model
-
-        return "learned" if hand is not None and shipped_selection_model(hand) is not None else "physics"
+        return "learned" if _learned_model(rule, hand) is not None else "physics"
     return rule
 
 
@@ -208,11 +214,9 @@ def selection_score(features: CandidateFeatures, energy: Tensor | None = None, r
         return energy.to(features.closure)
     pen = features.penetration_mm.to(energy.dtype)
     over = (pen > max_penetration_mm - GATE_SPARE_MM).to(energy.dtype)
-    if resolved_rule(rule, hand) == "learned":
-        from .selection_model import shipped_selection_model
-
-        logit = shipped_selection_model(hand).logit(features, energy).to(energy.device, energy.dtype)
-        return GATE_PENALTY * over - logit
+    model = _learned_model(rule, hand)
+    if model is not None:
+        return GATE_PENALTY * over - model.logit(features, energy).to(energy.device, energy.dtype)
     return GATE_PENALTY * over + energy
 
 

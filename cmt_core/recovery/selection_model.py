@@ -92,10 +92,13 @@ class SelectionModel:
                 raise SelectionModelError(f"selection model for {self.hand!r}: unknown feature {name!r}")
 
     def logit(self, features, energy: Tensor) -> Tensor:
-        """(B,) log-odds that each candidate holds; higher is better."""
-        x = feature_matrix(features, energy, self.features)
-        z = (x - torch.tensor(self.mean, dtype=torch.float64)) / torch.tensor(self.std, dtype=torch.float64)
-        return z @ torch.tensor(self.weights, dtype=torch.float64) + self.bias
+        """(B,) float64 log-odds that each candidate holds; higher is better."""
+        return torch.from_numpy(self.logit_of_matrix(feature_matrix(features, energy, self.features).numpy()))
+
+    def logit_of_matrix(self, x) -> np.ndarray:
+        """(B,) log-odds of (B, F) raw feature values, columns in :attr:`features` order."""
+        z = (np.asarray(x, dtype=np.float64) - np.array(self.mean)) / np.array(self.std)
+        return z @ np.array(self.weights) + self.bias
 
     def to_dict(self) -> dict:
         return {"format": FORMAT, "version": 1, "hand": self.hand, "features": list(self.features),

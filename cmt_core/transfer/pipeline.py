@@ -46,7 +46,6 @@ from ..errors import UnknownHandError
 from ..grasp_file import GraspSet
 from ..maps import ObjectMaps
 from ..objects.cloud import ObjectCloud
-from ..recovery.score import resolved_rule
 from .config import TransferConfig
 from .model_store import load_transfer_model, resolve_device
 from .request import DEFAULT_NUM, TransferRequest
@@ -241,7 +240,8 @@ class TransferPipeline:
             hand=target_hand, poses=poses, metrics=metrics, target=target_own, target_maps=maps_out,
             template_cloud=tcloud, template_grasp_maps=tmaps.cpu(), task=req.task, task_match=match,
             template_hand=template_hand.name, template_indices=sample_template[rows].numpy(), timings=timings,
-            simulation=sim_results, simulator=sim_name, settings=self._settings(rcfg, alignment, target_hand.name),
+            simulation=sim_results, simulator=sim_name,
+            settings=self._settings(rcfg, alignment, chosen.ranking.rule),
             alignment=alignment.to_dict(), ranking=chosen.ranking,
         )
 
@@ -259,7 +259,7 @@ class TransferPipeline:
             if valid is not None:
                 row["valid_parts"] = int(valid[i].sum())
 
-    def _settings(self, rcfg, alignment, hand: str) -> dict:
+    def _settings(self, rcfg, alignment, rule_applied: str) -> dict:
         """The settings a transfer ran with, for the grasp file."""
         cfg = self.config
         return {
@@ -274,7 +274,7 @@ class TransferPipeline:
             "candidates_per_grasp": cfg.candidates_per_grasp,
             "selection": cfg.selection,
             # the rule that ranked (``learned`` reads ``physics`` for a hand without a model)
-            "selection_rule": resolved_rule(cfg.score_rule, hand),
+            "selection_rule": rule_applied,
             **({"sim_check": cfg.sim_check.to_dict()} if cfg.selection == "sim" else {}),
             "seed": cfg.seed,
             "checkpoint": str(self.checkpoint_path) if self.checkpoint_path else None,

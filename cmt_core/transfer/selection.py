@@ -69,8 +69,8 @@ def rank_candidates(hand, rec: RecoveryResult, points: Tensor, normals: Tensor, 
     flat = rec.candidates.reshape(rows * restarts, width)
     feats = candidate_features(hand, flat, points, normals, object_sdf)
     energy = rec.all_energy.reshape(-1)
-    score = selection_score(feats, energy, rule=rule, max_penetration_mm=max_penetration_mm, hand=hand.name)
     rule = resolved_rule(rule, hand.name)
+    score = selection_score(feats, energy, rule=rule, max_penetration_mm=max_penetration_mm, hand=hand.name)
     k = samples * restarts
     kinds = rec.candidate_init.reshape(-1) if rec.candidate_init is not None else None
     return Ranking(flat.reshape(grasps, k, width), score.reshape(grasps, k), energy.reshape(grasps, k), feats,
