@@ -68,6 +68,16 @@ def test_maps_then_recover_with_another_hand(tmp_path, capsys):
     assert metrics["max_penetration_mm"] == max(metrics["penetration_mm"], metrics["hand_in_object_mm"])
     assert summary["ok"] == int(metrics["ok"])
     gs.poses(load_registered_hand("inspire"))  # joints by name, within limits
+    assert gs.extra["pair_candidates"] == 0
+    # the object-in-hand term re-choosing its pairs at every step: recorded, and within the gate
+    watched = tmp_path / "inspire_watched.json"
+    assert main(["recover", "--maps", str(tmp_path / "m.npz"), "--object", str(tmp_path / "can.obj"), "--hand",
+                 "inspire", "--steps", "60", "--restarts", "2", "--pair-candidates", "512", "--out", str(watched),
+                 "--no-progress"]) == 0
+    capsys.readouterr()
+    again = load_grasp_file(watched)
+    assert again.extra["pair_candidates"] == 512
+    assert again.grasps[0].metrics["max_penetration_mm"] <= 5.0
 
 
 @pytest.mark.parametrize("energy", ["physics", "paper"])

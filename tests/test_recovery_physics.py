@@ -78,6 +78,35 @@ def test_object_penetration_term_pushes_the_object_out_of_the_hand(name):
 
 
 @pytest.mark.parametrize("name", HANDS)
+def test_object_in_hand_candidates_follow_a_hand_that_moves_between_refreshes(name):
+    """Active pairs chosen at one pose go stale when the hand moves on; with candidate pairs
+    they are re-chosen at the new pose, as a full search there would choose them."""
+    from cmt_core.synthesis.self_collision import ObjectInHand
+
+    hand = load_registered_hand(name)
+    normal = torch.tensor(hand.palm.normal, dtype=hand.dtype)
+    centre = torch.tensor(hand.palm.centre, dtype=hand.dtype) + 0.012 * normal  # 12 mm off the palm
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.01)
+    ball.apply_translation(centre.numpy())
+    points = torch.as_tensor(ball.vertices, dtype=hand.dtype)
+    with torch.no_grad():
+        start = hand.make_pose(batch_size=1)
+        moved = start.clone()
+        moved[:, :3] += 0.008 * normal  # the palm now 6 mm inside the ball
+        a, b = hand.forward(start), hand.forward(moved)
+    everything = points.shape[0] * len(hand.primitive_links)
+    stale, following, fresh = (ObjectInHand(hand, points, active=16, candidates=c) for c in (0, everything, 0))
+    for term in (stale, following):
+        term.refresh(a)
+    following.refresh_active(b)
+    fresh.refresh(b)
+    e_stale, e_following, e_fresh = (float(t(b)) for t in (stale, following, fresh))
+    assert e_fresh > 0.0
+    assert e_following == pytest.approx(e_fresh, rel=1e-6)
+    assert e_following >= e_stale - 1e-9
+
+
+@pytest.mark.parametrize("name", HANDS)
 def test_closure_term_brings_parts_beside_the_object_to_it(name):
     """The known grasp backed 15 mm off the can along its palm normal, with an empty contact
     map: E_close alone (with E_pen) brings parts back within the squeeze's reach."""
@@ -160,7 +189,8 @@ def test_presets_and_their_checks():
     assert (paper.weights.contact, paper.weights.direction, paper.weights.penetration) == (0.1, 0.01, 3.0)
     physics = RecoveryConfig.preset("physics", restarts=3)
     assert physics.restarts == 3 and physics.weights.closure > 0 and physics.weights.object_penetration > 0
-    for bad in (dict(restarts=0), dict(steps=-1), dict(closure_parts="some"), dict(energy="magic")):
+    for bad in (dict(restarts=0), dict(steps=-1), dict(closure_parts="some"), dict(energy="magic"),
+                dict(pair_candidates=-1)):
         with pytest.raises(ValueError):
             RecoveryConfig(**bad)
     with pytest.raises(ValueError, match="unknown recovery energy"):

@@ -357,6 +357,7 @@ def test_each_grasp_is_the_best_of_its_candidates(tiny_checkpoint, mugs):
     assert result.poses.shape[0] == 3
     assert result.settings["candidates_per_grasp"] == 4
     assert result.settings["selection"] == "learned" and result.settings["selection_rule"] == "learned"
+    assert result.settings["recovery_pair_candidates"] == cfg.recovery.pair_candidates == 0
     for row in result.metrics:
         assert row["candidates"] == 4 and row["init"] in ("part_centres", "contact", "given")
         assert isinstance(row["contact_only"], bool) and np.isfinite(row["selection_score"])

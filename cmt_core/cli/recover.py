@@ -35,6 +35,10 @@ def register(sub) -> None:
                    help="how restarts are ranked: 'learned' (penetration gate, then the hand's fitted selection "
                         "model; default, 'physics' for a hand without one), 'physics' (the gate, then energy) or "
                         "'energy' (default with --energy paper)")
+    p.add_argument("--pair-candidates", type=count(0), default=0, metavar="N",
+                   help="watch the N closest (object point, hand primitive) pairs for the object inside the hand, "
+                        "re-choosing the penalised ones at every step (default 0: fixed between searches; try 2048 "
+                        "for thin-walled objects such as cups)")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu")
@@ -86,7 +90,7 @@ def run(args) -> int:
     num = args.num or rows
     given = given[torch.arange(num) % rows]
     config = RecoveryConfig.preset(args.energy, steps=args.recovery_steps, restarts=args.restarts, seed=args.seed,
-                                   progress=not args.no_progress)
+                                   pair_candidates=args.pair_candidates, progress=not args.no_progress)
     sdf = cloud.sdf("grid")
     targets, _ = build_targets(hand, pts, nrm, given, use_filter=not args.no_filter)
     rule = args.selection or ("learned" if args.energy == "physics" else "energy")
@@ -97,6 +101,7 @@ def run(args) -> int:
     gs.set_object(args.object, out)
     gs.extra["source_maps"] = str(args.maps)
     gs.extra["selection_rule"] = chosen.ranking.rule
+    gs.extra["pair_candidates"] = args.pair_candidates
     save_grasp_file(gs, out)
     ok = sum(bool(m["ok"]) for m in rows_metrics)
     err = torch.tensor([m["contact_error"] for m in rows_metrics], dtype=torch.float32).mean()

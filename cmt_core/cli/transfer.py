@@ -53,6 +53,10 @@ def register(sub) -> None:
     add_recovery_steps(p)
     p.add_argument("--restarts", type=count(1), default=None,
                    help="recovery restarts per map sample (default 3; 2 with --energy paper)")
+    p.add_argument("--pair-candidates", type=count(0), default=0, metavar="N",
+                   help="watch the N closest (object point, hand primitive) pairs for the object inside the hand, "
+                        "re-choosing the penalised ones at every step (default 0: fixed between searches; try 2048 "
+                        "for thin-walled objects such as cups)")
     p.add_argument("--samples", type=count(1), default=None, metavar="S",
                    help="map samples per returned grasp (default 2; 1 with --energy paper): each grasp is the best "
                         "of S x restarts candidates")
@@ -156,7 +160,8 @@ def run(args) -> int:
             sim_check=SimCheck(
                 candidates=args.check_candidates or SimCheck.candidates, trials=args.check_trials or SimCheck.trials,
                 simulator=args.check_simulator or args.simulator),
-        ).with_recovery(steps=args.recovery_steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed)
+        ).with_recovery(steps=args.recovery_steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed,
+                        pair_candidates=args.pair_candidates)
     except ValueError as exc:
         raise CmtError(str(exc)) from exc
     align = args.align

@@ -90,6 +90,10 @@ class RecoveryConfig:
     closure_parts: str = "all"
     #: active (point, primitive) pairs per pose of E_open and E_spen between refreshes
     active_pairs: int = 96
+    #: E_open's candidate pairs, kept at each refresh, among which its active pairs are
+    #: chosen again at every step; 0 keeps the active pairs fixed between refreshes (a
+    #: closing hand may then run into object points the term does not watch)
+    pair_candidates: int = 0
     #: choose each grasp's restart by the energy plus the penetration of object points into
     #: the hand; recovery ranks candidates with :mod:`cmt_core.recovery.score` instead when
     #: a caller asks it to (the transfer pipeline does)
@@ -104,6 +108,8 @@ class RecoveryConfig:
             raise ValueError(f"recovery steps must be 0 or more, got {self.steps}")
         if self.restarts < 1:
             raise ValueError(f"recovery restarts must be at least 1, got {self.restarts}")
+        if self.pair_candidates < 0:
+            raise ValueError(f"pair_candidates must be 0 or more, got {self.pair_candidates}")
         if self.closure_parts not in ("all", "distal"):
             raise ValueError(f"closure_parts must be 'all' or 'distal', got {self.closure_parts!r}")
         if self.energy not in ENERGY_PRESETS:

@@ -118,6 +118,7 @@ class RecoveryEnergy:
         closure_parts: str = "all",
         active_pairs: int = 96,
         object_points: Tensor | None = None,
+        pair_candidates: int = 0,
     ):
         self.hand = hand
         self.sdf = object_sdf
@@ -158,7 +159,8 @@ class RecoveryEnergy:
 
             if weights.object_penetration > 0:
                 pts = targets.points[0] if object_points is None else object_points
-                self.object_in_hand = ObjectInHand(hand, pts.to(hand.device, hand.dtype), active=active_pairs)
+                self.object_in_hand = ObjectInHand(hand, pts.to(hand.device, hand.dtype), active=active_pairs,
+                                                 candidates=pair_candidates)
             if weights.self_penetration > 0:
                 self.self_collision = self_collision_for(hand, active=active_pairs)
 
@@ -226,6 +228,8 @@ class RecoveryEnergy:
         if self.object_in_hand is not None:
             if refresh:
                 self.object_in_hand.refresh(state)
+            elif self.object_in_hand.candidates:
+                self.object_in_hand.refresh_active(state)
             e_open = self.object_in_hand(state) * CM
         e_spen = zero
         if self.self_collision is not None:

@@ -161,7 +161,7 @@ class GraspRecovery:
         energy = RecoveryEnergy(
             hand, rep, object_sdf, cfg.weights, index, cfg.contact_threshold, cfg.cull_sdf,
             contact_only=rep_contact_only, closure_margin=cfg.closure_margin, closure_parts=cfg.closure_parts,
-            active_pairs=cfg.active_pairs,
+            active_pairs=cfg.active_pairs, pair_candidates=cfg.pair_candidates,
         )
 
         final, history = self._optimise(energy, start)

@@ -29,13 +29,23 @@ from ..hands.model import HandModel, HandState
 from ..hands.primitives import farthest_point_indices
 
 class ObjectInHand:
-    """Σ ReLU(−φ(o)) over object samples o (N, 3) inside the hand, per grasp (B,)."""
+    """Σ ReLU(−φ(o)) over object samples o (N, 3) inside the hand, per grasp (B,).
 
-    def __init__(self, hand: HandModel, object_points: Tensor, active: int = 96):
+    With ``candidates`` > 0, :meth:`refresh` also keeps the ``candidates`` pairs of least
+    distance (a wider set than the active one), and :meth:`refresh_active` re-chooses the
+    active pairs among them, without gradients, at the cost of evaluating those pairs only:
+    a hand that closes between two full refreshes then meets no object point the term does
+    not watch (a thin wall passes between hand samples, so the object's own distance does
+    not see it either)."""
+
+    def __init__(self, hand: HandModel, object_points: Tensor, active: int = 96, candidates: int = 0):
         self.hand = hand
         self.points = object_points
-        self.active = int(min(active, object_points.shape[0] * (len(hand.primitive_links) if hand.has_link_primitives else 1)))
+        total = object_points.shape[0] * (len(hand.primitive_links) if hand.has_link_primitives else 1)
+        self.active = int(min(active, total))
+        self.candidates = int(min(candidates, total)) if candidates > self.active else 0
         self._pairs: tuple[Tensor, Tensor] | None = None
+        self._candidates: tuple[Tensor, Tensor] | None = None
 
     def refresh(self, state: HandState) -> None:
         with torch.no_grad():
@@ -44,12 +54,30 @@ class ObjectInHand:
                 pts = self.points[None].expand(b, -1, -1)
                 d = self.hand.primitive_distances(pts, state.link_transforms)  # (B, M, N)
                 n = d.shape[-1]
-                idx = d.flatten(1).topk(self.active, largest=False).indices
+                idx = d.flatten(1).topk(max(self.active, self.candidates), largest=False).indices  # ascending
+                self._candidates = (idx % n, idx // n) if self.candidates else None
+                idx = idx[:, : self.active]
                 self._pairs = (idx % n, idx // n)
             else:
                 d = self.hand.signed_distance(state, self.points)  # (B, N)
                 idx = d.topk(min(self.active, d.shape[-1]), largest=False).indices
                 self._pairs = (idx, None)
+                self._candidates = None
+
+    def refresh_active(self, state: HandState) -> None:
+        """Re-choose the active pairs among the last full refresh's candidates (a full
+        refresh when this batch has none yet; nothing for a hand whose collision geometry
+        is not primitives on links, which keeps no candidates)."""
+        if self._pairs is None or self._pairs[0].shape[0] != state.batch_size:
+            self.refresh(state)
+            return
+        if self._candidates is None:
+            return
+        with torch.no_grad():
+            point_idx, prims = self._candidates
+            d = self.hand.primitive_pair_distances(self.points[point_idx], prims, state.link_transforms)  # (B, C)
+            keep = d.topk(self.active, largest=False).indices
+            self._pairs = (point_idx.gather(1, keep), prims.gather(1, keep))
 
     def __call__(self, state: HandState) -> Tensor:
         if self._pairs is None or self._pairs[0].shape[0] != state.batch_size:

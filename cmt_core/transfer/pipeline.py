@@ -270,6 +270,7 @@ class TransferPipeline:
             "recovery_steps": rcfg.steps,
             "recovery_restarts": rcfg.restarts,
             "recovery_energy": rcfg.energy,
+            "recovery_pair_candidates": rcfg.pair_candidates,
             "samples_per_grasp": cfg.samples_per_grasp,
             "candidates_per_grasp": cfg.candidates_per_grasp,
             "selection": cfg.selection,
