@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 python benchmarks/recovery_ceiling.py --reference DIR [--objects 025_mug ...]
         [--hands shadowhand inspire mano] [--num 16] [--energy physics|paper]
-        [--selection physics|learned|energy] [--work DIR]
+        [--selection physics|learned|energy] [--pair-candidates N] [--work DIR]
         [--out benchmarks/results/recovery_ceiling]
 
 ``--reference DIR`` is the folder holding ``objects/ycb`` (default ``$CMT_REFERENCE_DIR``).
@@ -111,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--energy", choices=["physics", "paper"], default="physics")
     ap.add_argument("--selection", choices=["physics", "learned", "energy"], default=None,
                     help="how each grasp's candidates are ranked (default: physics; energy with --energy paper)")
+    ap.add_argument("--pair-candidates", type=int, default=None, metavar="N",
+                    help="E_open's candidate pairs per pose (default: the recovery's own; 0: active pairs fixed "
+                         "between searches, the earlier recovery)")
     ap.add_argument("--work", default="cmt_ceiling_work", help="held source grasps and finished cells")
     ap.add_argument("--out", default=None, help="write OUT.json and OUT.md")
     ap.add_argument("--seed", type=int, default=0)
@@ -139,15 +142,18 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     selection = args.selection or ("physics" if args.energy == "physics" else "energy")
-    cells_file = work / (f"cells_{args.energy}.json" if args.selection is None else
-                         f"cells_{args.energy}_{selection}.json")
+    stem = f"cells_{args.energy}" if args.selection is None else f"cells_{args.energy}_{selection}"
+    if args.pair_candidates is not None:
+        stem += f"_pairs{args.pair_candidates}"
+    cells_file = work / f"{stem}.json"
     cells = json.loads(cells_file.read_text()) if cells_file.is_file() else {}
     k = args.samples * args.restarts
     pipe = TransferPipeline(config=TransferConfig(samples_per_grasp=args.samples))
     registry = pipe.registry
     simulator = registry.load_simulator("sapien")
-    det_config = RecoveryConfig.preset(args.energy, restarts=k, seed=args.seed)  # deterministic maps: K restarts
-    model_config = RecoveryConfig.preset(args.energy, restarts=args.restarts, seed=args.seed)
+    extra = {} if args.pair_candidates is None else {"pair_candidates": args.pair_candidates}
+    det_config = RecoveryConfig.preset(args.energy, restarts=k, seed=args.seed, **extra)  # deterministic maps: K restarts
+    model_config = RecoveryConfig.preset(args.energy, restarts=args.restarts, seed=args.seed, **extra)
 
     def done(key, held, cpu, contact_only):
         cells[key] = {"held": int(sum(held)), "n": len(held), "cpu_s_per_grasp": cpu / max(1, len(held)),
@@ -217,7 +223,9 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
     from cmt_core.io import atomic_write_text
 
     rule = args.selection or ("physics" if args.energy == "physics" else "energy")
-    lines = [f"Recovery energy `{args.energy}`, K candidates per returned grasp, selection by the `{rule}` "
+    pairs = ("" if args.pair_candidates is None else
+             f", E_open candidate pairs {args.pair_candidates}{' (fixed active pairs)' if args.pair_candidates == 0 else ''}")
+    lines = [f"Recovery energy `{args.energy}`{pairs}, K candidates per returned grasp, selection by the `{rule}` "
              "rule; SAPIEN lift, 10 trials, default physics.", "",
              "| object | maps | hand | held | SR [95 % CI] | K | CPU s / grasp | contact-only |",
              "|---|---|---|---|---|---|---|---|"]
@@ -229,6 +237,7 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
                      f"{c['contact_only']} |")
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out.with_suffix(".json"), json.dumps({"energy": args.energy, "selection": rule,
+                                                            "pair_candidates": args.pair_candidates,
                                                             "cells": cells}, indent=1) + "\n")
     atomic_write_text(out.with_suffix(".md"), "\n".join(lines) + "\n")
 
