@@ -152,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     registry = pipe.registry
     simulator = registry.load_simulator("sapien")
     extra = {} if args.pair_candidates is None else {"pair_candidates": args.pair_candidates}
-    det_config = RecoveryConfig.preset(args.energy, restarts=k, seed=args.seed, **extra)  # deterministic maps: K restarts
+    # deterministic maps: K restarts
+    det_config = RecoveryConfig.preset(args.energy, restarts=k, seed=args.seed, **extra)
     model_config = RecoveryConfig.preset(args.energy, restarts=args.restarts, seed=args.seed, **extra)
 
     def done(key, held, cpu, contact_only):
@@ -223,8 +224,10 @@ def write_report(cells: dict, out: Path, args, k: int) -> None:
     from cmt_core.io import atomic_write_text
 
     rule = args.selection or ("physics" if args.energy == "physics" else "energy")
-    pairs = ("" if args.pair_candidates is None else
-             f", E_open candidate pairs {args.pair_candidates}{' (fixed active pairs)' if args.pair_candidates == 0 else ''}")
+    pairs = ""
+    if args.pair_candidates is not None:
+        fixed = " (fixed active pairs)" if args.pair_candidates == 0 else ""
+        pairs = f", E_open candidate pairs {args.pair_candidates}{fixed}"
     lines = [f"Recovery energy `{args.energy}`{pairs}, K candidates per returned grasp, selection by the `{rule}` "
              "rule; SAPIEN lift, 10 trials, default physics.", "",
              "| object | maps | hand | held | SR [95 % CI] | K | CPU s / grasp | contact-only |",
