@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
 from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks, positive
-from .transfer import add_recovery_steps
+from .transfer import add_pair_candidates, add_recovery_steps
 
 #: the example of --help (tests run it as written, after `cmt maps` made the maps)
 EXAMPLE = (
@@ -35,10 +35,7 @@ def register(sub) -> None:
                    help="how restarts are ranked: 'learned' (penetration gate, then the hand's fitted selection "
                         "model; default, 'physics' for a hand without one), 'physics' (the gate, then energy) or "
                         "'energy' (default with --energy paper)")
-    p.add_argument("--pair-candidates", type=count(0), default=0, metavar="N",
-                   help="watch the N closest (object point, hand primitive) pairs for the object inside the hand, "
-                        "re-choosing the penalised ones at every step (default 0: fixed between searches; try 2048 "
-                        "for thin-walled objects such as cups)")
+    add_pair_candidates(p)
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--seed", type=count(0), default=0)
     p.add_argument("--device", default="cpu")

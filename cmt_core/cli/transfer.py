@@ -53,10 +53,7 @@ def register(sub) -> None:
     add_recovery_steps(p)
     p.add_argument("--restarts", type=count(1), default=None,
                    help="recovery restarts per map sample (default 3; 2 with --energy paper)")
-    p.add_argument("--pair-candidates", type=count(0), default=0, metavar="N",
-                   help="watch the N closest (object point, hand primitive) pairs for the object inside the hand, "
-                        "re-choosing the penalised ones at every step (default 0: fixed between searches; try 2048 "
-                        "for thin-walled objects such as cups)")
+    add_pair_candidates(p)
     p.add_argument("--samples", type=count(1), default=None, metavar="S",
                    help="map samples per returned grasp (default 2; 1 with --energy paper): each grasp is the best "
                         "of S x restarts candidates")
@@ -89,6 +86,14 @@ def register(sub) -> None:
     p.set_defaults(func=run)
     declare_checks(p, check)
     declare_outputs(p, _outputs)
+
+
+def add_pair_candidates(p) -> None:
+    """``--pair-candidates N`` (:attr:`cmt_core.recovery.config.RecoveryConfig.pair_candidates`)."""
+    p.add_argument("--pair-candidates", type=count(0), default=0, metavar="N",
+                   help="watch the N closest (object point, hand primitive) pairs for the object inside the hand, "
+                        "re-choosing the penalised ones at every step (default 0: fixed between searches; try 2048 "
+                        "for thin-walled objects such as cups)")
 
 
 def add_recovery_steps(p) -> None:

@@ -113,9 +113,9 @@ class SelectionModel:
             return cls(str(data["hand"]), tuple(data["features"]), tuple(float(v) for v in data["mean"]),
                        tuple(float(v) for v in data["std"]), tuple(float(v) for v in data["weights"]),
                        float(data["bias"]), dict(data.get("trained_on", {})))
+        except SelectionModelError:
+            raise
         except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, SelectionModelError):
-                raise
             raise SelectionModelError(f"{where}: {exc}") from None
 
     def save(self, path: str | Path) -> Path:
