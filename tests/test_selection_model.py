@@ -85,6 +85,68 @@ def test_learned_rule_ranks_by_the_model_within_the_gate(monkeypatch):
         selection_score(feats, energy, rule="best")
 
 
+def test_a_given_model_ranks_in_place_of_the_shipped_one():
+    """``selection_score(model=...)`` scores with that model under the learned rule (the gate
+    still first) and is ignored by the other rules."""
+    toy = SelectionModel("toy", ("closure",), (0.0,), (1.0,), (5.0,), 0.0, {})  # held: high closure
+    feats = CandidateFeatures(torch.tensor([0.0, 0.0, 5.0]), torch.tensor([3, 3, 3]),
+                              torch.tensor([5, 5, 5]), torch.tensor([0.01, 0.10, 0.20]))
+    energy = torch.tensor([1.0, 9.0, 0.5])
+    learned = selection_score(feats, energy, rule="learned", hand="shadowhand", model=toy)
+    assert learned.argsort().tolist() == [1, 0, 2]
+    physics = selection_score(feats, energy, rule="physics", model=toy)
+    assert torch.equal(physics, selection_score(feats, energy, rule="physics"))
+
+
+def _budget_script():
+    import importlib.util
+
+    path = MODELS_DIR.parents[2] / "benchmarks" / "selection_budget.py"
+    spec = importlib.util.spec_from_file_location("selection_budget_script", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def test_budget_pick_share_is_the_mean_over_every_subset():
+    """``benchmarks/selection_budget.py``'s exact held share of the pick and of any held
+    among K equal the means over every K-subset of a small pool."""
+    import itertools
+
+    script = _budget_script()
+    rng = np.random.default_rng(5)
+    score, held = rng.normal(size=9), rng.uniform(size=9) < 0.4
+    for k in (1, 3, 9):
+        subsets = list(itertools.combinations(range(9), k))
+        brute = np.mean([held[list(c)][np.argmin(score[list(c)])] for c in subsets])
+        anyheld = np.mean([held[list(c)].any() for c in subsets])
+        assert script.pick_share(score, held, k) == pytest.approx(brute)
+        assert script.any_held_share(held, k) == pytest.approx(anyheld)
+    assert script.pick_share(score, held, 1) == pytest.approx(held.mean())
+    with pytest.raises(ValueError, match="needs 1..9"):
+        script.pick_share(score, held, 10)
+
+
+def test_budget_rows_read_labelled_candidates(tmp_path):
+    """On labelled candidates whose labels follow closure, the refitted learned rule's pick
+    improves with K and beats a random pick; any held grows towards 1."""
+    script = _budget_script()
+    rng = np.random.default_rng(4)
+    for seed in (101, 102, 103):
+        n = 96
+        cols = {name: rng.normal(size=n) for name in FEATURE_NAMES}
+        cols["penetration_mm"] = np.abs(cols["penetration_mm"])
+        rates = (rng.uniform(size=n) < 1 / (1 + np.exp(3 * cols["closure"]))).astype(float)
+        np.savez(tmp_path / f"toyhand_{seed}.npz", rates=rates, k=np.array(6), **cols)
+    files = script.hand_files([tmp_path], "toyhand")
+    assert len(files) == 3 and script.hand_files([tmp_path], "toy") == []
+    rows = {r["rule"]: r for r in script.budget_rows(files, "toyhand", (2, 6, 12), refit=True)}
+    assert set(rows) == {"learned", "physics", "random", "any held"}
+    assert rows["learned"][2] < rows["learned"][6] < rows["learned"][12]
+    assert rows["learned"][6] > rows["random"][6] + 0.2
+    assert rows["any held"][2] < rows["any held"][12] <= 1.0
+
+
 @pytest.mark.parametrize("path", sorted(MODELS_DIR.glob("*.json")), ids=lambda p: p.stem)
 def test_shipped_models_are_usable(path):
     """Every shipped model loads, names a registered hand and known features, records how

@@ -199,13 +199,15 @@ def resolved_rule(rule: str, hand: str | None) -> str:
 
 
 def selection_score(features: CandidateFeatures, energy: Tensor | None = None, rule: str = "physics",
-                    max_penetration_mm: float = MAX_PENETRATION_MM, hand: str | None = None) -> Tensor:
+                    max_penetration_mm: float = MAX_PENETRATION_MM, hand: str | None = None,
+                    model: "selection_model.SelectionModel | None" = None) -> Tensor:
     """(B,) score of each candidate, lower is better.
 
     ``"physics"``: candidates that pass the simulator's penetration gate (with a millimetre
     to spare) first, then by the recovery energy; ``"learned"``: the gate first, then by the
     log-odds of holding of ``hand``'s selection model (the ``physics`` rule for a hand
-    without one, see :func:`resolved_rule`); ``"energy"``: the energy alone."""
+    without one, see :func:`resolved_rule`), or of ``model`` where one is given (a model
+    being evaluated); ``"energy"``: the energy alone."""
     if rule not in SCORE_RULES:
         raise ValueError(f"unknown selection rule {rule!r}; choose one of {', '.join(SCORE_RULES)}")
     if energy is None:
@@ -214,7 +216,10 @@ def selection_score(features: CandidateFeatures, energy: Tensor | None = None, r
         return energy.to(features.closure)
     pen = features.penetration_mm.to(energy.dtype)
     over = (pen > max_penetration_mm - GATE_SPARE_MM).to(energy.dtype)
-    model = _learned_model(rule, hand)
+    if rule != "learned":
+        model = None
+    elif model is None:
+        model = _learned_model(rule, hand)
     if model is not None:
         return GATE_PENALTY * over - model.logit(features, energy).to(energy.device, energy.dtype)
     return GATE_PENALTY * over + energy
