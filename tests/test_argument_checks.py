@@ -54,6 +54,7 @@ CASES = {
     "demo --simulator mujoco": (["demo", "--simulator", "mujoco"], 1, "unknown simulator 'mujoco'"),
     "demo --hand": (["demo", "--hand", "robotiq"], 1, "registered hands"),
     "demo --checkpoint": (["demo", "--checkpoint", "{d}/no_model"], 1, "no_model"),
+    "demo --pair-candidates -1": (["demo", "--pair-candidates", "-1"], 2, "--pair-candidates"),
     "demo --selection sim --simulator": (["demo", "--no-simulate", "--selection", "sim", "--simulator", "mujoco"], 1,
                                          "unknown simulator 'mujoco'"),
     "transfer --steps -1": (T + ["--steps", "-1"], 2, "--steps"),

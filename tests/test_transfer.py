@@ -308,6 +308,29 @@ def test_demo_writes_grasps_and_pictures(tiny_checkpoint, tmp_path):
     assert "http://" not in html and "https://" not in html
 
 
+def test_cli_demo_passes_its_recovery_and_selection_options(monkeypatch, tmp_path):
+    """``cmt demo --pair-candidates N --selection R`` reach the demo's config; without them
+    the demo keeps its defaults (no config given)."""
+    import cmt_core.transfer.demo as demo_module
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_run_demo(hand, out, **kw):
+        seen.append(kw["config"])
+        raise Stop
+
+    monkeypatch.setattr(demo_module, "run_demo", fake_run_demo)
+    for args in (["--pair-candidates", "512"], ["--selection", "physics"], []):
+        with pytest.raises(Stop):
+            cmt_main(["demo", "--hand", "mano", "--no-simulate", "--out", str(tmp_path / "d"), *args])
+    assert seen[0].recovery.pair_candidates == 512 and seen[0].selection == "learned"
+    assert seen[1].recovery.pair_candidates == 0 and seen[1].selection == "physics"
+    assert seen[2] is None
+
+
 def test_cli_demo_unknown_hand(capsys, tmp_path):
     rc = cmt_main(["demo", "--hand", "allegro", "--out", str(tmp_path / "d")])
     assert rc == 1

@@ -6,6 +6,7 @@ import sys
 
 from ._common import add_parser, declare_outputs, print_json
 from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks
+from .transfer import add_pair_candidates
 
 
 def register(sub) -> None:
@@ -32,6 +33,7 @@ def register(sub) -> None:
                         "default; 'physics' for a hand without one), 'physics' (the penetration gate, then "
                         "energy) or 'sim' (then a short simulation of the best three, in --simulator; see "
                         "`cmt transfer --help`)")
+    add_pair_candidates(p)
     p.add_argument("--checkpoint", metavar="DIR", help="model checkpoint (default: the shipped one)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=count(0), default=0)
@@ -60,10 +62,12 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     config = None
-    if args.selection is not None:
+    if args.selection is not None or args.pair_candidates:
         from ..transfer.config import SimCheck, TransferConfig
 
-        config = TransferConfig(selection=args.selection, sim_check=SimCheck(simulator=args.simulator))
+        config = TransferConfig(selection=args.selection or TransferConfig.selection,
+                                sim_check=SimCheck(simulator=args.simulator))
+        config = config.with_recovery(pair_candidates=args.pair_candidates)
     demo = run_demo(
         args.hand, args.out, num=args.num, simulate=not args.no_simulate, simulator=args.simulator,
         pictures=not args.no_pictures, checkpoint=args.checkpoint, device=args.device, seed=args.seed,
