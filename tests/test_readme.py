@@ -15,6 +15,7 @@ import shlex
 from pathlib import Path
 
 import pytest
+from repo_scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -101,9 +102,7 @@ def test_python_example_paths_ship():
 
 def test_readme_quotes_what_the_figures_script_wrote():
     """The demo figures are produced by scripts/readme_figures.py, never typed."""
-    spec = importlib.util.spec_from_file_location("readme_figures", ROOT / "scripts" / "readme_figures.py")
-    figures = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(figures)
+    figures = load_script("scripts/readme_figures.py")
     doc = json.loads(figures.FIGURES.read_text())
     assert set(doc["hands"]) == set(figures.HANDS)
     assert figures.readme_block(README) == figures.render(doc), (
@@ -112,9 +111,7 @@ def test_readme_quotes_what_the_figures_script_wrote():
 
 def test_readme_benchmark_table_is_the_committed_run():
     """The benchmark table is rendered by scripts/readme_bench.py from a committed cmt bench run."""
-    spec = importlib.util.spec_from_file_location("readme_bench", ROOT / "scripts" / "readme_bench.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("scripts/readme_bench.py")
     block = bench.readme_block(README)
     assert block is not None, "the README has no benchmark block"
     m = re.search(r"`(benchmarks/results/[\w-]+)/report\.md`", block)

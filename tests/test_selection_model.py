@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from repo_scripts import load_script
 
 from cmt_core.plugins import build_registry
 from cmt_core.recovery.score import GATE_SPARE_MM, CandidateFeatures, resolved_rule, selection_score
@@ -99,13 +100,7 @@ def test_a_given_model_ranks_in_place_of_the_shipped_one():
 
 
 def _budget_script():
-    import importlib.util
-
-    path = MODELS_DIR.parents[2] / "benchmarks" / "selection_budget.py"
-    spec = importlib.util.spec_from_file_location("selection_budget_script", path)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    return script
+    return load_script("benchmarks/selection_budget.py")
 
 
 def test_budget_pick_share_is_the_mean_over_every_subset():
@@ -166,14 +161,9 @@ def test_fit_script_leaves_one_mug_out(tmp_path):
     """``scripts/fit_selection_model.py``'s figures: candidates collected per (task, mug) are
     grouped by mug, and a model of labels that follow closure beats a score that is noise,
     both in AUC and in the held share of its per-grasp pick."""
-    import importlib.util
-
     from cmt_core.recovery.selection_model import DEFAULT_FEATURES
 
-    path = MODELS_DIR.parents[1].parent / "scripts" / "fit_selection_model.py"
-    spec = importlib.util.spec_from_file_location("fit_selection_model_script", path)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("scripts/fit_selection_model.py")
     rng = np.random.default_rng(3)
     k, files = 6, []
     for i, seed in enumerate((101, 101, 102, 103)):  # two tasks on mug 101

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 import torch
+from repo_scripts import load_script
 
 from cmt_core.vec3 import dot3, norm3, sum3
 
@@ -23,10 +23,7 @@ def test_reductions_equal_torchs():
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_vec3", ROOT / "benchmarks" / "bench_vec3.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/bench_vec3.py")
 
 
 def test_benchmark_prints_a_row_per_reduction(capsys):
