@@ -78,6 +78,18 @@ def test_maps_then_recover_with_another_hand(tmp_path, capsys):
     again = load_grasp_file(watched)
     assert again.extra["pair_candidates"] == 512
     assert again.grasps[0].metrics["max_penetration_mm"] <= 5.0
+    # restarts chosen again by a short simulation on the object's mesh: recorded per grasp
+    checked = tmp_path / "inspire_checked.json"
+    assert main(["recover", "--maps", str(tmp_path / "m.npz"), "--object", str(tmp_path / "can.obj"), "--hand",
+                 "inspire", "--steps", "60", "--restarts", "2", "--selection", "sim", "--check-simulator", "geometry",
+                 "--check-trials", "2", "--out", str(checked), "--no-progress"]) == 0
+    capsys.readouterr()
+    sim = load_grasp_file(checked)
+    assert sim.extra["selection"] == "sim" and sim.extra["selection_rule"] == "physics"
+    assert sim.extra["sim_check"] == {"candidates": 3, "trials": 2, "simulator": "geometry", "protocol": "lift"}
+    verdict = sim.grasps[0].metrics["sim_check"]
+    assert verdict["simulator"] == "geometry" and verdict["checked"] == 2 and len(verdict["rates"]) == 2
+    assert verdict["rate"] == max(verdict["rates"]) and all(0 <= r <= 1 for r in verdict["rates"])
 
 
 @pytest.mark.parametrize("energy", ["physics", "paper"])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ._common import add_parser, declare_outputs, print_json
 from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks, positive
-from .transfer import add_pair_candidates, add_recovery_steps
+from .transfer import add_pair_candidates, add_recovery_steps, add_sim_check, check_sim_check, sim_check_of
 
 #: the example of --help (tests run it as written, after `cmt maps` made the maps)
 EXAMPLE = (
@@ -31,10 +31,12 @@ def register(sub) -> None:
     p.add_argument("--restarts", type=count(1), default=8, help="restarts per grasp (default 8)")
     p.add_argument("--energy", choices=["physics", "paper"], default="physics",
                    help="recovery energy: 'physics' (default) or 'paper' (the paper's energy, restarts chosen by energy)")
-    p.add_argument("--selection", choices=["learned", "physics", "energy"], default=None,
+    p.add_argument("--selection", choices=["learned", "physics", "energy", "sim"], default=None,
                    help="how restarts are ranked: 'learned' (penetration gate, then the hand's fitted selection "
-                        "model; default, 'physics' for a hand without one), 'physics' (the gate, then energy) or "
-                        "'energy' (default with --energy paper)")
+                        "model; default, 'physics' for a hand without one), 'physics' (the gate, then energy), "
+                        "'energy' (default with --energy paper) or 'sim' ('physics', then a short simulation of each "
+                        "grasp's best restarts on the object's mesh keeps the one held most)")
+    add_sim_check(p)
     add_pair_candidates(p)
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--seed", type=count(0), default=0)
@@ -52,7 +54,8 @@ def check(args) -> None:
     c = Checker(args)
     c.kind(args.maps, "--maps", "maps file", "maps file", "make one with `cmt maps --grasps FILE --out MAPS.npz`")
     load_maps(args.maps)  # shapes and values checked here, before the hand loads
-    c.object_file(args.object)
+    kind = c.object_file(args.object)
+    check_sim_check(c, args, kind)
     c.hand(args.hand)
     c.device(args.device)
     c.num(args.num, "recover")
@@ -91,13 +94,23 @@ def run(args) -> int:
     sdf = cloud.sdf("grid")
     targets, _ = build_targets(hand, pts, nrm, given, use_filter=not args.no_filter)
     rule = args.selection or ("learned" if args.energy == "physics" else "energy")
-    chosen = recover_grasps(hand, targets, pts, nrm, sdf, config, num, 1, rule=rule)
+    chosen = recover_grasps(hand, targets, pts, nrm, sdf, config, num, 1, rule="physics" if rule == "sim" else rule)
+    check = None
+    if rule == "sim":
+        from ..transfer.sim_check import check_by_simulation
+
+        check = sim_check_of(args)
+        chosen = check_by_simulation(build_registry(), hand, chosen, cloud.mesh, check, seed=args.seed + 1,
+                                     progress=not args.no_progress)
     rows_metrics = score_grasps(hand, chosen.poses, pts, nrm, sdf, given.contact, info=chosen.info)
     out = Path(args.out)
     gs = GraspSet.from_poses(hand, chosen.poses, object_scale=args.scale, metrics=rows_metrics)
     gs.set_object(args.object, out)
     gs.extra["source_maps"] = str(args.maps)
     gs.extra["selection_rule"] = chosen.ranking.rule
+    if check is not None:
+        gs.extra["selection"] = "sim"
+        gs.extra["sim_check"] = check.to_dict()
     gs.extra["pair_candidates"] = args.pair_candidates
     save_grasp_file(gs, out)
     ok = sum(bool(m["ok"]) for m in rows_metrics)

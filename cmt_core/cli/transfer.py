@@ -65,12 +65,7 @@ def register(sub) -> None:
                         "model; default, 'physics' for a hand without one; 'energy' with --energy paper), 'physics' "
                         "(the gate, then energy), 'energy', or 'sim' ('physics', then a short simulation of each "
                         "grasp's best candidates keeps the one held most; costs simulation time)")
-    p.add_argument("--check-candidates", type=count(1), default=None, metavar="N",
-                   help="with --selection sim: best-scoring candidates simulated per grasp (default 3)")
-    p.add_argument("--check-trials", type=count(1), default=None, metavar="N",
-                   help="with --selection sim: trials per checked candidate (default 3)")
-    p.add_argument("--check-simulator", metavar="NAME",
-                   help="with --selection sim: simulator of the check (default: --simulator, else the best available)")
+    add_sim_check(p, "--simulator, else the best available")
     p.add_argument("--no-filter", action="store_true", help="skip the robust filter")
     p.add_argument("--simulate", action="store_true", help="evaluate the grasps in the default simulator")
     p.add_argument("--simulator", metavar="NAME", help="simulator for --simulate (default: best available)")
@@ -94,6 +89,39 @@ def add_pair_candidates(p) -> None:
                    help="watch the N closest (object point, hand primitive) pairs for the object inside the hand, "
                         "re-choosing the penalised ones at every step (default 0: fixed between searches; try 2048 "
                         "for thin-walled objects such as cups)")
+
+
+def add_sim_check(p, default_simulator: str = "the best available") -> None:
+    """``--check-candidates``, ``--check-trials`` and ``--check-simulator`` of ``--selection sim``
+    (:class:`cmt_core.transfer.config.SimCheck`)."""
+    p.add_argument("--check-candidates", type=count(1), default=None, metavar="N",
+                   help="with --selection sim: best-scoring candidates simulated per grasp (default 3)")
+    p.add_argument("--check-trials", type=count(1), default=None, metavar="N",
+                   help="with --selection sim: trials per checked candidate (default 3)")
+    p.add_argument("--check-simulator", metavar="NAME",
+                   help=f"with --selection sim: simulator of the check (default: {default_simulator})")
+
+
+def check_sim_check(c, args, kind: str, simulator: str | None = None) -> None:
+    """Refuse ``--check-*`` without ``--selection sim``, and ``--selection sim`` on a point cloud
+    (``kind`` of ``--object``) or with an unknown simulator."""
+    checks_given = [f for f in ("check_candidates", "check_trials", "check_simulator") if getattr(args, f) is not None]
+    if checks_given and args.selection != "sim":
+        flags = ", ".join("--" + f.replace("_", "-") for f in checks_given)
+        raise CmtError(f"{flags} set how --selection sim checks candidates; add --selection sim or drop them")
+    if args.selection == "sim":
+        c.simulator(args.check_simulator or simulator)
+        if kind == "point cloud":
+            raise CmtError(f"--selection sim simulates candidates on the object's mesh, and {args.object} is a "
+                           "point cloud; pass a mesh or choose another --selection")
+
+
+def sim_check_of(args, simulator: str | None = None):
+    """The :class:`~cmt_core.transfer.config.SimCheck` the ``--check-*`` flags ask for."""
+    from ..transfer.config import SimCheck
+
+    return SimCheck(candidates=args.check_candidates or SimCheck.candidates, trials=args.check_trials or SimCheck.trials,
+                    simulator=args.check_simulator or simulator)
 
 
 def add_recovery_steps(p) -> None:
@@ -121,15 +149,7 @@ def check(args) -> None:
         c.simulator(args.simulator)
     elif args.simulator is not None:
         c.simulator(args.simulator)
-    checks_given = [f for f in ("check_candidates", "check_trials", "check_simulator") if getattr(args, f) is not None]
-    if checks_given and args.selection != "sim":
-        flags = ", ".join("--" + f.replace("_", "-") for f in checks_given)
-        raise CmtError(f"{flags} set how --selection sim checks candidates; add --selection sim or drop them")
-    if args.selection == "sim":
-        c.simulator(args.check_simulator or args.simulator)
-        if kind == "point cloud":
-            raise CmtError(f"--selection sim simulates candidates on the target's mesh, and {args.object} is a "
-                           "point cloud; pass a mesh or choose another --selection")
+    check_sim_check(c, args, kind, args.simulator)
     if args.align not in ("auto", "none"):
         c.exists(args.align, "--align")
     c.checkpoint(args.checkpoint)
@@ -152,7 +172,6 @@ def run(args) -> int:
     import torch
 
     from ..transfer import TransferConfig, TransferPipeline, TransferRequest
-    from ..transfer.config import SimCheck
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -162,9 +181,7 @@ def run(args) -> int:
             base, sampler=args.sampler, sampler_steps=args.sampler_steps, num_points=args.points,
             use_filter=not args.no_filter, seed=args.seed,
             samples_per_grasp=args.samples or base.samples_per_grasp, selection=args.selection or base.selection,
-            sim_check=SimCheck(
-                candidates=args.check_candidates or SimCheck.candidates, trials=args.check_trials or SimCheck.trials,
-                simulator=args.check_simulator or args.simulator),
+            sim_check=sim_check_of(args, args.simulator),
         ).with_recovery(steps=args.recovery_steps, restarts=args.restarts or base.recovery.restarts, seed=args.seed,
                         pair_candidates=args.pair_candidates)
     except ValueError as exc:
