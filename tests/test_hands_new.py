@@ -363,6 +363,26 @@ def test_fit_primitives_command(tmp_path, capsys):
     assert parse_urdf(out).mesh_only_links() == []
 
 
+def test_fit_primitives_command_keeps_convex_pieces_when_asked(tmp_path, capsys):
+    """A palm no primitives follow: ``--convex`` keeps its two pieces (written as OBJ files the
+    URDF names); without it the palm stays primitives, further off its mesh."""
+    urdf = convex_palm_hand(tmp_path / "src")
+    out = tmp_path / "fitted" / "hand.urdf"
+    out.parent.mkdir()
+    assert cli_main(["hands", "fit-primitives", "--urdf", str(urdf), "--out", str(out), "--convex", "--json"]) == 0
+    fits = json.loads(capsys.readouterr().out)["fits"]
+    palm = [f for f in fits.values() if any(p["kind"] == "convex" for p in f["primitives"])]
+    assert len(palm) == 1 and [p["kind"] for p in palm[0]["primitives"]] == ["convex", "convex"]
+    assert palm[0]["worst_mm"] < 1.0
+    written = sorted(p.name for p in (out.parent / "meshes" / "convex").iterdir())
+    assert len(written) == 2 and all(n.endswith(".obj") for n in written)
+    assert parse_urdf(out).mesh_only_links() == []
+    assert cli_main(["hands", "fit-primitives", "--urdf", str(urdf), "--json"]) == 0
+    plain = json.loads(capsys.readouterr().out)["fits"]
+    same = plain[next(k for k, f in fits.items() if f is palm[0])]
+    assert all(p["kind"] != "convex" for p in same["primitives"]) and same["worst_mm"] > palm[0]["worst_mm"]
+
+
 def test_dotted_link_and_joint_names_survive_the_toml(tmp_path):
     """Allegro-style names (``link_3.0``) are written as quoted keys and read back whole; a
     bare dotted key is refused with the fix."""

@@ -25,6 +25,9 @@ def register(sub) -> None:
     p.add_argument("--name", dest="hand_name", metavar="NAME", help="new: the new hand's registry name")
     p.add_argument("--out", metavar="PATH", help="new: the package folder to write; fit-primitives: a URDF to write")
     p.add_argument("--left", action="store_true", help="new: the URDF is a left hand")
+    p.add_argument("--convex", action="store_true",
+                   help="fit-primitives: keep a link's convex mesh pieces where primitives deviate more than the "
+                        "tolerance (as `cmt hands new` does); written as OBJ files beside --out")
     p.set_defaults(func=run)
 
 
@@ -128,7 +131,7 @@ def fit_primitives(args) -> int:
 
     if not args.urdf:
         raise CmtError("cmt hands fit-primitives needs --urdf FILE (and --out FILE.urdf to write the result)")
-    fits = fit_link_meshes(parse_urdf(args.urdf))
+    fits = fit_link_meshes(parse_urdf(args.urdf), convex=args.convex)
     if args.out:
         write_fitted_urdf(args.urdf, fits, args.out)
     if args.json:
@@ -142,7 +145,8 @@ def fit_primitives(args) -> int:
     for f in fits.values():
         print(f.summary())
     if args.out:
-        print(f"wrote {args.out}: mesh collisions of those links replaced by the primitives")
+        kept = " and convex pieces" if any(p.kind == "convex" for f in fits.values() for p in f.primitives) else ""
+        print(f"wrote {args.out}: mesh collisions of those links replaced by the primitives{kept}")
     return 0
 
 
