@@ -273,10 +273,11 @@ def test_summary_row_leads_with_sr_when_simulated_and_shows_map_mass():
 
     row = summary_row(_summary(True))
     assert list(row)[0] == "SR" and row["SR"] == "0.25" and row["simulator"] == "geometry"
+    assert list(row)[1] == "95% CI" and row["95% CI"] == "[0.07, 0.59]"  # 2 of 8, Wilson
     keys = list(row)
     assert keys.index("map mass") == keys.index("contact err") + 1 and row["map mass"] == "0.000"
     plain = summary_row(_summary(False))
-    assert list(plain)[0] == "hand" and plain["SR"] == "-"
+    assert list(plain)[0] == "hand" and plain["SR"] == "-" and plain["95% CI"] == "-"
 
 
 def test_cli_transfer_missing_checkpoint_says_how(mugs, tmp_path, capsys):

@@ -217,7 +217,7 @@ def print_summary(s: dict) -> None:
     from ..transfer import summary_row
 
     row = summary_row(s)
-    cols = [c for c in row if "simulation" in s or c not in ("SR", "simulator")]
+    cols = [c for c in row if "simulation" in s or c not in ("SR", "95% CI", "simulator")]
     print_table([row], cols)
     al = s.get("alignment")
     if al and al.get("method") == "auto":

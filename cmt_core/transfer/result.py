@@ -135,17 +135,25 @@ class TransferResult:
 def summary_row(summary: dict) -> dict[str, str | int]:
     """One table row (display strings) of a :meth:`TransferResult.summary`.
 
-    Columns: SR and simulator first when the grasps were simulated (last, reading "-",
-    when not), then hand, from, grasps, ok, contact err, map mass (the sampled map's mean
+    Columns: SR, its 95 % Wilson interval over the simulated grasps (16 grasps leave
+    about ±0.2) and simulator first when the grasps were simulated (last, reading "-", when
+    not), then hand, from, grasps, ok, contact err, map mass (the sampled map's mean
     contact, beside the error it is compared with), pen mm, coverage, s/grasp.
     """
+    from ..bench.tables import wilson_interval
 
     def fmt(x, spec: str = ".3f") -> str:
         return "-" if x is None or not math.isfinite(x) else format(x, spec)
 
     sim = summary.get("simulation")
+    interval = "-"
+    if sim is not None and sim.get("success") is not None and math.isfinite(sim["success"]):
+        n = int(sim.get("grasps") or summary["grasps"])
+        lo, hi = wilson_interval(round(float(sim["success"]) * n), n)
+        interval = f"[{lo:.2f}, {hi:.2f}]"
     sim_cols = {
         "SR": "-" if sim is None else fmt(sim.get("success"), ".2f"),
+        "95% CI": interval,
         "simulator": "-" if sim is None else summary["simulator"],
     }
     row = {
