@@ -28,7 +28,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from cmt_core.bench.tables import wilson_interval
+from cmt_core.intervals import wilson_interval
 
 HANDS = ("shadowhand", "inspire", "mano")
 NAMES = {"shadowhand": "ShadowHand", "inspire": "Inspire", "mano": "MANO"}

@@ -30,7 +30,7 @@ def pick(n: int, k: int, shift: float = 0.0) -> list[int]:
 
 
 def main() -> int:
-    from cmt_core.bench.tables import wilson_interval
+    from cmt_core.intervals import wilson_interval
     from cmt_core.sim.object_mesh import changed_limits, load_object_mesh, simulator_options
     from cmt_core.grasp_file import load_grasp_file
     from cmt_core.plugins import build_registry

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import torch
 
-from cmt_core.bench.tables import wilson_interval as wilson
+from cmt_core.intervals import wilson_interval as wilson
 
 SOURCES = ("exact", "copy", "model")
 HANDS = ("shadowhand", "inspire", "mano")  #: the default hands, in the order the table lists them

@@ -140,7 +140,7 @@ def summary_row(summary: dict) -> dict[str, str | int]:
     not), then hand, from, grasps, ok, contact err, map mass (the sampled map's mean
     contact, beside the error it is compared with), pen mm, coverage, s/grasp.
     """
-    from ..bench.tables import wilson_interval
+    from ..intervals import wilson_interval
 
     def fmt(x, spec: str = ".3f") -> str:
         return "-" if x is None or not math.isfinite(x) else format(x, spec)
