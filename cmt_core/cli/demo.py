@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 from ._common import add_parser, declare_outputs, print_json
 from .checks import MAX_NUM, MAX_NUM_WHY, Checker, count, declare_checks
 from .transfer import add_pair_candidates
