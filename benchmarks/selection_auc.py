@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from cmt_core.recovery.score import CandidateFeatures, selection_score
-from cmt_core.recovery.selection_model import FEATURE_NAMES, auc, shipped_selection_model
+from cmt_core.recovery.selection_model import auc, shipped_selection_model
 
 HANDS = ("shadowhand", "inspire", "mano")
 #: object → (shipped template task, task text)
@@ -64,8 +64,7 @@ def figures(d: dict, hand: str) -> dict:
     model = shipped_selection_model(hand)
     if model is not None:
         logit = model.logit_of_matrix(np.stack([d[name] for name in model.features], axis=1))
-        feats = CandidateFeatures(**{name: torch.as_tensor(d[name]) for name in FEATURE_NAMES
-                                     if name != "energy" and name in d})
+        feats = CandidateFeatures.from_arrays(d)
         learned = selection_score(feats, torch.as_tensor(d["energy"]), rule="learned", hand=hand).numpy()
     else:
         logit = learned = None

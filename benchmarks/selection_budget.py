@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 from cmt_core.recovery.score import CandidateFeatures, selection_score
-from cmt_core.recovery.selection_model import DEFAULT_FEATURES, FEATURE_NAMES, SelectionModel, fit_selection_model, \
+from cmt_core.recovery.selection_model import DEFAULT_FEATURES, SelectionModel, fit_selection_model, \
     shipped_selection_model
 
 HANDS = ("shadowhand", "inspire", "mano")
@@ -61,16 +61,13 @@ def any_held_share(held: np.ndarray, k: int) -> float:
 
 def learned_score(d: dict, hand: str, model: SelectionModel) -> np.ndarray:
     """The ``learned`` rule's (n,) score of a file's candidates under ``model``."""
-    return selection_score(_features(d), torch.as_tensor(d["energy"]), rule="learned", hand=hand, model=model).numpy()
+    return selection_score(CandidateFeatures.from_arrays(d), torch.as_tensor(d["energy"]), rule="learned", hand=hand,
+                           model=model).numpy()
 
 
 def physics_score(d: dict) -> np.ndarray:
     """The ``physics`` rule's (n,) score of a file's candidates."""
-    return selection_score(_features(d), torch.as_tensor(d["energy"]), rule="physics").numpy()
-
-
-def _features(d: dict) -> CandidateFeatures:
-    return CandidateFeatures(**{name: torch.as_tensor(d[name]) for name in FEATURE_NAMES if name != "energy" and name in d})
+    return selection_score(CandidateFeatures.from_arrays(d), torch.as_tensor(d["energy"]), rule="physics").numpy()
 
 
 def hand_files(folders: list[Path], hand: str, match: str = "*.npz") -> list[Path]:

@@ -86,6 +86,19 @@ def test_learned_rule_ranks_by_the_model_within_the_gate(monkeypatch):
         selection_score(feats, energy, rule="best")
 
 
+def test_features_read_from_a_table_of_arrays():
+    """``CandidateFeatures.from_arrays`` takes the features a labelled-candidates file holds
+    and leaves its other arrays out."""
+    rng = np.random.default_rng(6)
+    table = {name: rng.normal(size=5) for name in FEATURE_NAMES} | {"rates": rng.uniform(size=5), "k": np.array(5)}
+    feats = CandidateFeatures.from_arrays(table)
+    got = feats.as_dict()
+    assert set(got) == set(FEATURE_NAMES) - {"energy"}
+    assert all(np.allclose(got[k].numpy(), table[k]) for k in got)
+    core = CandidateFeatures.from_arrays({k: table[k] for k in ("penetration_mm", "contact_parts", "near_parts", "closure")})
+    assert core.thumb_gap_mm is None and core.closure.shape == (5,)
+
+
 def test_a_given_model_ranks_in_place_of_the_shipped_one():
     """``selection_score(model=...)`` scores with that model under the learned rule (the gate
     still first) and is ignored by the other rules."""

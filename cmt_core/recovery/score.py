@@ -81,6 +81,12 @@ class CandidateFeatures:
         return {k: getattr(self, k) for k in CORE_FEATURES + EXTRA_FEATURES if getattr(self, k) is not None}
 
     @classmethod
+    def from_arrays(cls, table) -> "CandidateFeatures":
+        """The features found in ``table``, a mapping of name to (B,) arrays (a labelled
+        candidates file); other entries (energy, rates, poses) are left out."""
+        return cls(**{k: torch.as_tensor(table[k]) for k in CORE_FEATURES + EXTRA_FEATURES if k in table})
+
+    @classmethod
     def cat(cls, parts: list["CandidateFeatures"]) -> "CandidateFeatures":
         """The features of several batches, one after another (a feature set in every part)."""
         names = [k for k in CORE_FEATURES + EXTRA_FEATURES if all(getattr(f, k) is not None for f in parts)]

@@ -13,6 +13,7 @@ import numpy as np
 from torch import Tensor
 
 from ..grasp_file import GraspSet, save_grasp_file
+from ..intervals import wilson_interval
 from ..maps import ObjectMaps
 from ..objects.cloud import ObjectCloud
 from .task_match import TaskMatch
@@ -140,7 +141,6 @@ def summary_row(summary: dict) -> dict[str, str | int]:
     not), then hand, from, grasps, ok, contact err, map mass (the sampled map's mean
     contact, beside the error it is compared with), pen mm, coverage, s/grasp.
     """
-    from ..intervals import wilson_interval
 
     def fmt(x, spec: str = ".3f") -> str:
         return "-" if x is None or not math.isfinite(x) else format(x, spec)
